@@ -1,0 +1,1 @@
+"""Offline analysis of trial bags: the paper's metrics, statistics and figures."""

@@ -1,0 +1,1 @@
+"""Subcommands of ``snake`` that live in snake_bringup."""

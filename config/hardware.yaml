@@ -12,6 +12,9 @@ motors:
   current_limit: 3.2 A
   rate: 31 Hz
   shutdown_torque: hold
+  position_p_gain: 800     # control-table defaults of the XM430 (e-manual)
+  position_i_gain: 0
+  position_d_gain: 0
 sensors:
   port: /dev/ttyACM0
   baud: 115200

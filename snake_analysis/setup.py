@@ -19,5 +19,9 @@ setup(
     description="Offline analysis of trial bags: the paper's metrics, statistics and figures.",
     license="Apache-2.0",
     package_data={PACKAGE: ["py.typed"]},
-    entry_points={},
+    entry_points={
+        "snake.commands": [
+            "analyze = snake_analysis.commands.analyze",
+        ],
+    },
 )

@@ -25,9 +25,15 @@ setup(
     entry_points={
         "console_scripts": [
             "snake = snake_bringup.cli:main",
+            "recorder_node = snake_bringup.recorder_node:main",
+            "supervisor_node = snake_bringup.supervisor_node:main",
         ],
         "snake.commands": [
             "config = snake_bringup.commands.config",
+            "trial = snake_bringup.commands.trial",
+            "campaign = snake_bringup.commands.campaign",
+            "bench = snake_bringup.commands.bench",
+            "demo = snake_bringup.commands.demo",
         ],
     },
 )

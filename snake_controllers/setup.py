@@ -20,7 +20,13 @@ setup(
     license="Apache-2.0",
     package_data={PACKAGE: ["py.typed"]},
     entry_points={
-        "console_scripts": [],
-        "snake_controllers.controllers": [],
+        "console_scripts": [
+            "controller_node = snake_controllers.controller_node:main",
+        ],
+        "snake.commands": [
+            "controllers = snake_controllers.commands.controllers",
+        ],
+        "snake_controllers.controllers": [
+        ],
     },
 )

@@ -20,6 +20,13 @@ setup(
     license="Apache-2.0",
     package_data={PACKAGE: ["py.typed"]},
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "dynamixel_bus_node = snake_hw.bus_node:main",
+            "fsr_imu_bridge_node = snake_hw.bridge_node:main",
+            "mock_hardware_node = snake_hw.mock_hardware_node:main",
+        ],
+        "snake.commands": [
+            "calibrate = snake_hw.commands.calibrate",
+        ],
     },
 )

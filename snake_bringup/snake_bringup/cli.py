@@ -30,7 +30,11 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
-        module = ep.load()
+        try:
+            module = ep.load()
+        except Exception as exc:  # one broken plugin must not take the whole command down
+            print(f"snake: subcommand {ep.name!r} ({ep.value}) is unavailable: {exc}", file=sys.stderr)
+            continue
         sub = subparsers.add_parser(ep.name, help=module.HELP, description=module.HELP)
         module.add_arguments(sub)
         sub.set_defaults(_command=module)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 G = 9.81  # m/s^2, the g of the S1.4 fit
 
@@ -39,3 +40,17 @@ def voltage_from_force(force: float, k: float, b: float, v_ref: float, r_m: floa
         return 0.0
     resistance = math.exp((math.log(force) - math.log(G) - b) / k)
     return v_ref * r_m / (resistance + r_m)
+
+
+def wheel_forces_from_voltages(
+    voltages: Sequence[float],
+    fits: Sequence[tuple[float, float]],
+    v_ref: float,
+    r_m: float,
+    max_force: float,
+) -> tuple[list[float], list[float]]:
+    """Left and right forces per wheel from the 20 divider voltages (FSR 2k-1 left, 2k right of wheel k)."""
+    if len(voltages) != len(fits) or len(voltages) % 2:
+        raise ValueError(f"{len(voltages)} voltages for {len(fits)} calibrated sensors")
+    forces = [force_from_voltage(v, k, b, v_ref, r_m, max_force) for v, (k, b) in zip(voltages, fits, strict=True)]
+    return forces[0::2], forces[1::2]

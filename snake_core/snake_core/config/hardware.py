@@ -27,6 +27,9 @@ class MotorsConfig:
     current_limit: float = spec(3.2, unit="A", gt=0.0, le=3.3, doc="largest goal current magnitude sent")
     rate: float = spec(31.0, unit="Hz", gt=0.0, le=500.0, doc="bus cycle rate")
     shutdown_torque: Literal["hold", "off"] = spec("hold", doc="what the servos do when the bus node stops")
+    position_p_gain: int = spec(800, ge=0, le=16383, doc="Position P Gain (addr 84), XM430 default")
+    position_i_gain: int = spec(0, ge=0, le=16383, doc="Position I Gain (addr 82)")
+    position_d_gain: int = spec(0, ge=0, le=16383, doc="Position D Gain (addr 80)")
 
     def check(self) -> list[tuple[str, str, str]]:
         ids = [*self.pitch_ids, *self.yaw_ids, self.active_wheel_id]

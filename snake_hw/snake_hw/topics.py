@@ -1,0 +1,39 @@
+"""Topic and service names of the trial graph, and their QoS, shared by every node (docs/interfaces.md)."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+MOTOR_STATES = "/motor_states"
+MOTOR_COMMANDS = "/motor_commands"
+CONTACT_FORCES = "/contact_forces"
+IMU = "/imu"
+LINK_PITCHES = "/link_pitches"
+WHEEL_TRACKING = "/wheel_tracking"
+TERRAIN = "/terrain"
+CONTROLLER_STATUS = "/controller_status"
+TRIAL_STATUS = "/trial_status"
+DIAGNOSTICS = "/diagnostics"
+CLOCK = "/clock"
+
+SRV_SET_TORQUE = "/motors/set_torque"
+SRV_REBOOT = "/motors/reboot"
+SRV_SET_MODE = "/motors/set_mode"
+SRV_TRIGGER_PROPAGATION = "/climb/trigger_propagation"
+
+# Every data topic is reliable with a deep queue: the recorder must lose nothing at 100 Hz even when
+# it falls behind for a second, and a late command is better than a silently dropped one.
+DATA_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=200,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Published once and kept for late joiners (terrain profile, trial metadata).
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

@@ -8,3 +8,11 @@ trial:
   self_collision_angle: 100 deg
   stall_wait: 10 s
   settle_time: 3 s
+  safe_state: hold          # at the end: hold the last goals (the robot stays on the bump) or torque off
+  liveness_timeout: 2 s
+  status_rate: 10 Hz
+  # The pre-trial climb with the active wheel (S2.2)
+  climb_pitch: 30 deg
+  climb_contact_force: 0.3 N
+  climb_last_wheel: 8       # third wheel from the tail
+  climb_timeout: 300 s

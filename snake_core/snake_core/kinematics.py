@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -17,7 +16,7 @@ def wrap(angle: float) -> float:
     return math.pi if wrapped == -math.pi else wrapped
 
 
-def link_pitches_from_joints(phi_last: float, theta: Sequence[float]) -> FloatArray:
+def link_pitches_from_joints(phi_last: float, theta: ArrayLike) -> FloatArray:
     """Pitch of links 0..N from the last link's pitch and joint angles theta_1..theta_N.
 
     theta_j = phi_{j-1} - phi_j, so phi_i = phi_N + sum_{j=i+1}^{N} theta_j (the S1.2 sum).
@@ -31,7 +30,7 @@ def link_pitches_from_joints(phi_last: float, theta: Sequence[float]) -> FloatAr
     return phi
 
 
-def link_pitches_from_imu(phi_imu: float, theta: Sequence[float], offset: float) -> FloatArray:
+def link_pitches_from_imu(phi_imu: float, theta: ArrayLike, offset: float) -> FloatArray:
     """S1.2: phi_i = phi_IMU - pi + phi_offset + sum_{j=i+1}^{10} theta_j, for links 0..10."""
     return link_pitches_from_joints(wrap(phi_imu - math.pi + offset), theta)
 
@@ -56,14 +55,14 @@ def quaternion_from_imu_pitch(phi_imu: float) -> tuple[float, float, float, floa
     return (math.cos(beta / 2.0), 0.0, math.sin(beta / 2.0), 0.0)
 
 
-def joint_angles_from_pitches(phi: Sequence[float]) -> FloatArray:
+def joint_angles_from_pitches(phi: ArrayLike) -> FloatArray:
     """theta_j = phi_{j-1} - phi_j for j = 1..N."""
     p = np.asarray(phi, dtype=float)
     angles: FloatArray = p[:-1] - p[1:]
     return angles
 
 
-def chain_points(head: tuple[float, float], phi: Sequence[float], lengths: Sequence[float]) -> FloatArray:
+def chain_points(head: tuple[float, float], phi: ArrayLike, lengths: ArrayLike) -> FloatArray:
     """Points P_0..P_N+1 along the chain, from the head wheel backwards.
 
     P_0 is the head wheel (wheel 1), P_k (k = 1..N) is pitch joint k, which carries wheel k+1 for

@@ -1,0 +1,25 @@
+"""``snake demo``: one trial of P+HC on case i on the twin, with a summary and a side-view picture."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from snake_bringup.commands import trial
+
+HELP = "run the demo trial: P+HC on case i on the twin (what `make demo` runs)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("runs/demo"), help="folder for the trial (default: runs/demo)")
+    parser.add_argument("--controller", default="P+HC", help="controller (default: P+HC)")
+    parser.add_argument("--case", default="i", help="case (default: i)")
+
+
+def main(args: argparse.Namespace) -> int:
+    parser = argparse.ArgumentParser()
+    trial.add_arguments(parser)
+    trial_args = parser.parse_args(
+        ["--controller", args.controller, "--case", args.case, "--hardware", "sim", "--out", str(args.out)]
+    )
+    return trial.main(trial_args)

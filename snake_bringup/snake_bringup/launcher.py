@@ -1,0 +1,250 @@
+"""Start the nodes of a trial as processes, stop them in a safe order, and report what happened.
+
+This is what ``snake trial`` runs where ``ros2 launch`` is not available (the PyPI wheels ship no
+launch). ``snake_bringup/launch/trial.launch.py`` starts the same nodes with the same parameters on
+a stock ROS install. Children run in their own session so a Ctrl-C reaches this launcher only: it
+then interrupts the supervisor first (which ends the trial and leaves the motors safe), the
+recorder next (so the bag closes complete), and the hardware side last.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc_now
+from snake_core.config import SnakeConfig
+
+STOP_TIMEOUT = 10.0  # s a node gets to exit after SIGINT before it is killed
+
+
+class LaunchError(Exception):
+    """A node of the trial could not be found or started."""
+
+
+def find_executable(package: str, name: str) -> str:
+    """A node's executable: beside this Python (the venv), or where ``ros2 run`` looks (lib/<package>)."""
+    beside = Path(sys.executable).with_name(name)
+    if beside.is_file():
+        return str(beside)
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        candidate = Path(prefix) / "lib" / package / name
+        if prefix and candidate.is_file():
+            return str(candidate)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise LaunchError(f"cannot find the executable {name} of package {package} (is the workspace built and sourced?)")
+
+
+@dataclass
+class NodeSpec:
+    """One node: its package, executable and ROS parameters."""
+
+    package: str
+    executable: str
+    params: dict[str, object] = field(default_factory=dict)
+
+    def argv(self) -> list[str]:
+        args = [find_executable(self.package, self.executable), "--ros-args"]
+        for key, value in self.params.items():
+            if isinstance(value, bool):
+                text = "true" if value else "false"
+            elif isinstance(value, (list, dict)):
+                text = json.dumps(value)
+            else:
+                text = str(value)
+            args += ["-p", f"{key}:={text}"]
+        return args
+
+
+@dataclass
+class TrialPlan:
+    """Everything ``snake trial`` needs to start one trial."""
+
+    controller: str
+    case: str
+    hardware: str = "sim"
+    seed: int = 0
+    out: Path = Path("runs")
+    config_dir: Path | None = None
+    start: str = ""  # "" picks settle on the twin, climb on the robot
+    real_time: bool = False
+    max_duration: float = 0.0
+    record: bool = True
+
+    @property
+    def trial_id(self) -> str:
+        return trial_id(self.controller, self.case, self.seed)
+
+    @property
+    def trial_dir(self) -> Path:
+        return self.out / self.trial_id
+
+    def nodes(self, config: SnakeConfig) -> list[NodeSpec]:
+        sim = self.hardware == "sim"
+        common: dict[str, object] = {"use_sim_time": sim}
+        if self.config_dir is not None:
+            common["config_dir"] = str(self.config_dir)
+        start = self.start or ("settle" if sim else "climb")
+        metadata = {
+            "trial_id": self.trial_id,
+            "controller": self.controller,
+            "case": self.case,
+            "seed": self.seed,
+            "hardware": self.hardware,
+            "config_digest": config.digest(),
+            "software_version": software_version(),
+            "started_at": utc_now(),
+        }
+        specs = []
+        if self.record:
+            specs.append(
+                NodeSpec(
+                    "snake_bringup",
+                    "recorder_node",
+                    {**common, "output": str(self.trial_dir / "bag"), "metadata": json.dumps(metadata)},
+                )
+            )
+        if sim:
+            specs.append(
+                NodeSpec(
+                    "snake_hw",
+                    "mock_hardware_node",
+                    {
+                        **common,
+                        "use_sim_time": False,
+                        "case": self.case,
+                        "seed": self.seed,
+                        "lockstep": not self.real_time,
+                    },
+                )
+            )
+        else:
+            specs.append(NodeSpec("snake_hw", "dynamixel_bus_node", dict(common)))
+            specs.append(NodeSpec("snake_hw", "fsr_imu_bridge_node", dict(common)))
+        specs.append(NodeSpec("snake_controllers", "controller_node", {**common, "controller": self.controller}))
+        supervisor = {
+            **common,
+            "controller": self.controller,
+            "case": self.case,
+            "seed": self.seed,
+            "hardware": self.hardware,
+            "trial_dir": str(self.trial_dir),
+            "start": start,
+            "max_duration": float(self.max_duration),
+        }
+        specs.append(NodeSpec("snake_bringup", "supervisor_node", supervisor))
+        return specs
+
+
+@dataclass
+class Running:
+    spec: NodeSpec
+    process: subprocess.Popen[bytes]
+    log: Path
+
+
+class TrialLauncher:
+    """Runs a TrialPlan's nodes until the supervisor exits."""
+
+    def __init__(self, plan: TrialPlan, config: SnakeConfig, echo: bool = False):
+        self.plan = plan
+        self.config = config
+        self.echo = echo
+        self.running: list[Running] = []
+        self.interrupted = False
+
+    def _spawn(self, spec: NodeSpec, log_dir: Path) -> Running:
+        log = log_dir / f"{spec.executable}.log"
+        handle = log.open("wb")
+        env = dict(os.environ)
+        env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+        process = subprocess.Popen(
+            spec.argv(), stdout=handle, stderr=subprocess.STDOUT, start_new_session=True, env=env
+        )
+        return Running(spec, process, log)
+
+    def run(self) -> TrialResult:
+        plan = self.plan
+        plan.trial_dir.mkdir(parents=True, exist_ok=True)
+        log_dir = plan.trial_dir / "logs"
+        log_dir.mkdir(exist_ok=True)
+        wall_start = time.monotonic()
+        previous = signal.signal(signal.SIGINT, self._on_sigint)
+        try:
+            for spec in plan.nodes(self.config):
+                self.running.append(self._spawn(spec, log_dir))
+                time.sleep(0.2)  # the recorder first, so it sees every publisher appear
+            supervisor = self.running[-1]
+            sent_interrupt = False
+            while supervisor.process.poll() is None:
+                if self.interrupted and not sent_interrupt:
+                    supervisor.process.send_signal(signal.SIGINT)
+                    sent_interrupt = True
+                for r in self.running[:-1]:
+                    code = r.process.poll()
+                    if code is not None and not getattr(r, "reported", False):
+                        print(
+                            f"snake trial: {r.spec.executable} exited with code {code} (log: {r.log})", file=sys.stderr
+                        )
+                        r.reported = True  # type: ignore[attr-defined]
+                time.sleep(0.1)
+        finally:
+            self._stop_all()
+            signal.signal(signal.SIGINT, previous)
+        result_path = plan.trial_dir / "result.json"
+        if not result_path.exists():
+            code = self.running[-1].process.returncode if self.running else None
+            result = TrialResult(
+                trial_id=plan.trial_id,
+                controller=plan.controller,
+                case=plan.case,
+                seed=plan.seed,
+                hardware=plan.hardware,
+                outcome="aborted",
+                reason=f"supervisor exited with code {code} before writing a result",
+                duration=0.0,
+                distance=0.0,
+                stalls=0,
+                started_at=utc_now(),
+                config_digest=self.config.digest(),
+                software_version=software_version(),
+                wall_time=time.monotonic() - wall_start,
+            )
+            result.write(plan.trial_dir)
+        return TrialResult.read(plan.trial_dir)
+
+    def _on_sigint(self, _signum: int, _frame: object) -> None:
+        if self.interrupted:
+            print("snake trial: interrupted again; stopping every node now", file=sys.stderr)
+            for r in self.running:
+                if r.process.poll() is None:
+                    r.process.send_signal(signal.SIGINT)
+        self.interrupted = True
+
+    def _stop_all(self) -> None:
+        """Supervisor, recorder, controller, hardware: each interrupted, then waited for, then killed."""
+        order = [r for r in self.running if r.spec.executable == "supervisor_node"]
+        order += [r for r in self.running if r.spec.executable == "recorder_node"]
+        order += [r for r in self.running if r.spec.package == "snake_controllers"]
+        order += [r for r in self.running if r.spec.package == "snake_hw"]
+        for r in order:
+            if r.process.poll() is None:
+                r.process.send_signal(signal.SIGINT)
+                try:
+                    r.process.wait(timeout=STOP_TIMEOUT)
+                except subprocess.TimeoutExpired:
+                    print(
+                        f"snake trial: {r.spec.executable} did not stop in {STOP_TIMEOUT:.0f} s; killed",
+                        file=sys.stderr,
+                    )
+                    r.process.kill()
+                    r.process.wait()

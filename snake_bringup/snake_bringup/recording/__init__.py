@@ -1,0 +1,1 @@
+"""ROS-free rosbag2 recording: message definitions, the MCAP bag writer, the threaded recorder, repair."""

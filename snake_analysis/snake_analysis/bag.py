@@ -1,0 +1,288 @@
+"""Reading a trial's rosbag2 bag with rosbags into numpy arrays, one record per topic."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+N_PITCH = 10
+N_WHEELS = 10
+N_LINKS = 11
+
+SNAKE_TYPES = (
+    "ContactForces",
+    "ControllerStatus",
+    "LinkPitches",
+    "MotorCommand",
+    "MotorStates",
+    "TerrainProfile",
+    "TrialStatus",
+    "WheelTracking",
+)
+
+# Topics the analysis reads; the 100 Hz command and status streams are not needed for any metric
+# and are skipped, which keeps a 100 s trial well inside the bench goal.
+TOPICS = ("/motor_states", "/contact_forces", "/link_pitches", "/wheel_tracking", "/terrain", "/trial_status")
+
+
+class BagError(Exception):
+    """A bag directory is missing, truncated or holds messages the analysis cannot read."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")
+
+
+@dataclass(frozen=True)
+class MotorSeries:
+    """/motor_states for pitch_1..pitch_10 (column j-1 is joint j); NaN where a servo was absent or invalid."""
+
+    t: FloatArray
+    position: FloatArray  # rad
+    current: FloatArray  # A
+    voltage: FloatArray  # V, NaN when not read that cycle
+    hardware_error: IntArray  # Hardware Error Status bits (addr 70)
+
+
+@dataclass(frozen=True)
+class ForceSeries:
+    """/contact_forces: wheel k's FSR sum in column k-1."""
+
+    t: FloatArray
+    force: FloatArray  # N
+
+
+@dataclass(frozen=True)
+class PitchSeries:
+    """/link_pitches: link i's pitch in column i."""
+
+    t: FloatArray
+    pitch: FloatArray  # rad
+
+
+@dataclass(frozen=True)
+class TrackingSeries:
+    """/wheel_tracking: wheel k's centre in column k-1 (NaN where a wheel was not tracked)."""
+
+    t: FloatArray
+    x: FloatArray  # m
+    z: FloatArray  # m
+
+
+@dataclass(frozen=True)
+class TerrainLine:
+    """/terrain: the profile polyline of the case."""
+
+    case_name: str
+    x: FloatArray
+    z: FloatArray
+    finish_x: float
+
+
+@dataclass(frozen=True)
+class StatusSeries:
+    """/trial_status: phase, stall count and identity of the trial."""
+
+    t: FloatArray
+    phase: IntArray
+    stalls: IntArray
+    trial_id: str
+    controller: str
+    case_name: str
+
+
+@dataclass
+class BagData:
+    """Everything the analysis reads from one bag; a topic absent from the bag is None and noted."""
+
+    path: Path
+    motors: MotorSeries | None = None
+    forces: ForceSeries | None = None
+    pitches: PitchSeries | None = None
+    tracking: TrackingSeries | None = None
+    terrain: TerrainLine | None = None
+    status: StatusSeries | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def msg_dir() -> Path | None:
+    """Where the snake_msgs .msg files are: the venv's share dir, else the source tree."""
+    candidates = [Path(sys.prefix) / "share" / "snake_msgs" / "msg"]
+    candidates += [p / "snake_msgs" / "msg" for p in Path(__file__).resolve().parents]
+    for c in candidates:
+        if (c / "MotorStates.msg").is_file():
+            return c
+    return None
+
+
+def snake_typestore() -> Any:
+    """A Jazzy typestore with snake_msgs registered from the .msg files, for bags without definitions."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    directory = msg_dir()
+    if directory is None:
+        return store
+    types: dict[str, Any] = {}
+    for name in SNAKE_TYPES:
+        text = (directory / f"{name}.msg").read_text(encoding="utf-8")
+        types.update(get_types_from_msg(text, f"snake_msgs/msg/{name}"))
+    store.register(types)
+    return store
+
+
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+
+
+def _columns(names: Iterable[str], prefix: str, n: int) -> list[tuple[int, int]]:
+    """(message index, column) pairs for names prefix1..prefixN."""
+    pairs = []
+    for i, name in enumerate(names):
+        if name.startswith(prefix):
+            suffix = name[len(prefix) :]
+            if suffix.isdigit() and 1 <= int(suffix) <= n:
+                pairs.append((i, int(suffix) - 1))
+    return pairs
+
+
+class _Collector:
+    """Accumulates deserialised messages per topic, then stacks them into arrays."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[Any]] = {t: [] for t in TOPICS}
+        self._col_cache: dict[tuple[str, tuple[str, ...]], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+
+    def cols(self, key: str, names: list[str], prefix: str, n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        names_t = tuple(names)
+        cached = self._col_cache.get((key, names_t))
+        if cached is None:
+            pairs = _columns(names_t, prefix, n)
+            src = np.array([p[0] for p in pairs], dtype=np.intp)
+            dst = np.array([p[1] for p in pairs], dtype=np.intp)
+            cached = (src, dst)
+            self._col_cache[(key, names_t)] = cached
+        return cached
+
+
+def _fill(n: int, width: int) -> FloatArray:
+    return np.full((n, width), np.nan)
+
+
+def _motors(msgs: list[Any], col: _Collector) -> MotorSeries:
+    n = len(msgs)
+    t = np.empty(n)
+    pos, cur, volt = _fill(n, N_PITCH), _fill(n, N_PITCH), _fill(n, N_PITCH)
+    err = np.zeros((n, N_PITCH), dtype=np.int64)
+    for r, m in enumerate(msgs):
+        t[r] = _stamp(m)
+        src, dst = col.cols("motors", m.name, "pitch_", N_PITCH)
+        valid = np.asarray(m.valid, dtype=bool)[src]
+        s, d = src[valid], dst[valid]
+        pos[r, d] = np.asarray(m.position)[s]
+        cur[r, d] = np.asarray(m.current)[s]
+        volt[r, d] = np.asarray(m.voltage)[s]
+        err[r, dst] = np.asarray(m.hardware_error)[src]
+    return MotorSeries(t, pos, cur, volt, err)
+
+
+def _forces(msgs: list[Any]) -> ForceSeries:
+    n = len(msgs)
+    t = np.empty(n)
+    f = _fill(n, N_WHEELS)
+    for r, m in enumerate(msgs):
+        t[r] = _stamp(m)
+        vals = np.asarray(m.force, dtype=float)[:N_WHEELS]
+        f[r, : vals.size] = vals
+    return ForceSeries(t, f)
+
+
+def _pitches(msgs: list[Any]) -> PitchSeries:
+    n = len(msgs)
+    t = np.empty(n)
+    p = _fill(n, N_LINKS)
+    for r, m in enumerate(msgs):
+        t[r] = _stamp(m)
+        vals = np.asarray(m.pitch, dtype=float)[:N_LINKS]
+        p[r, : vals.size] = vals
+    return PitchSeries(t, p)
+
+
+def _tracking(msgs: list[Any], col: _Collector) -> TrackingSeries:
+    n = len(msgs)
+    t = np.empty(n)
+    x, z = _fill(n, N_WHEELS), _fill(n, N_WHEELS)
+    for r, m in enumerate(msgs):
+        t[r] = _stamp(m)
+        src, dst = col.cols("tracking", m.name, "wheel_", N_WHEELS)
+        x[r, dst] = np.asarray(m.x)[src]
+        z[r, dst] = np.asarray(m.z)[src]
+    return TrackingSeries(t, x, z)
+
+
+def _status(msgs: list[Any]) -> StatusSeries:
+    t = np.array([_stamp(m) for m in msgs])
+    phase = np.array([int(m.phase) for m in msgs], dtype=np.int64)
+    stalls = np.array([int(m.stalls) for m in msgs], dtype=np.int64)
+    last = msgs[-1]
+    return StatusSeries(t, phase, stalls, str(last.trial_id), str(last.controller), str(last.case_name))
+
+
+def _sorted(rows: list[tuple[float, Any]]) -> list[Any]:
+    # Stamps, not receive order, define the timeline; a late message must not fold time back.
+    return [m for _, m in sorted(rows, key=lambda r: r[0])]
+
+
+def read_bag(path: Path) -> BagData:
+    """Read the topics the analysis needs from the bag directory (or .mcap file) at ``path``."""
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(path, "no such bag directory")
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise BagError(path / "metadata.yaml", "missing: not a rosbag2 bag directory")
+    data = BagData(path=path)
+    col = _Collector()
+    stamped: dict[str, list[tuple[float, Any]]] = {t: [] for t in TOPICS}
+    try:
+        with AnyReader([path], default_typestore=snake_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic in TOPICS]
+            for conn, _ts, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                stamped[conn.topic].append((_stamp(msg), msg))
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
+        raise BagError(path, f"unreadable bag ({type(exc).__name__}: {exc})") from exc
+    for topic in TOPICS:
+        col.rows[topic] = _sorted(stamped[topic])
+        if not col.rows[topic]:
+            data.notes.append(f"topic {topic} missing or empty in {path}")
+    rows = col.rows
+    if rows["/motor_states"]:
+        data.motors = _motors(rows["/motor_states"], col)
+    if rows["/contact_forces"]:
+        data.forces = _forces(rows["/contact_forces"])
+    if rows["/link_pitches"]:
+        data.pitches = _pitches(rows["/link_pitches"])
+    if rows["/wheel_tracking"]:
+        data.tracking = _tracking(rows["/wheel_tracking"], col)
+    if rows["/terrain"]:
+        m = rows["/terrain"][-1]
+        data.terrain = TerrainLine(
+            str(m.case_name), np.asarray(m.x, dtype=float), np.asarray(m.z, dtype=float), float(m.finish_x)
+        )
+    if rows["/trial_status"]:
+        data.status = _status(rows["/trial_status"])
+    return data

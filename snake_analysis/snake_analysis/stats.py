@@ -1,0 +1,224 @@
+"""The S3.3 analyses: suspended sections, maximum joint torque, contact slopes moving vs stuck, and their tests."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats as sps
+
+from snake_analysis.bag import N_WHEELS
+from snake_analysis.forces import ReactionForces, moving_average
+from snake_analysis.timeline import Frames
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+HEAD_SPEED_THRESHOLD = 0.003  # m/s: moving vs stuck (S3.3)
+HEAD_SMOOTHING = 0.3  # s, window average of the head wheel's x before differentiating (S3.3)
+N_CONTROLLED = 9  # pitch joints 1..9 bend; joint 10 lifts the active wheel
+
+
+class StatsError(Exception):
+    """Too little data for a regression or an ANOVA."""
+
+
+@dataclass(frozen=True)
+class Regression:
+    """y = slope * x + intercept over pooled frames (scipy.stats.linregress)."""
+
+    slope: float
+    intercept: float
+    r2: float
+    p: float
+    dof: int  # n - 2
+    n: int
+    stderr: float
+
+
+@dataclass(frozen=True)
+class Anova:
+    """One-way ANOVA between groups (scipy.stats.f_oneway); dof = (between, within)."""
+
+    f: float
+    p: float
+    dof_between: int
+    dof_within: int
+    means: tuple[float, ...]
+    counts: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """Per-frame S3.3 quantities of one trial (NaN where a frame does not qualify)."""
+
+    suspended_links_force: FloatArray  # links in the longest section, criterion 1 (no inner contact)
+    end_force_force: FloatArray  # N, sum of F_r,z at its two end wheels
+    suspended_links_torque: FloatArray  # criterion 2 (all inner joint torques negative)
+    end_force_torque: FloatArray  # N
+    max_torque: FloatArray  # N*m, largest (signed) torque among joints 1..9
+    nearest_force: FloatArray  # N, F_r,z on the wheel at that joint
+    slope_max_force: FloatArray  # rad, beta under the wheel with the largest F_r,z
+    slope_steepest: FloatArray  # rad, smallest beta among wheels with F_r > 0
+    moving: BoolArray  # head speed > 3 mm/s
+    head_speed: FloatArray  # m/s
+
+    @staticmethod
+    def concat(items: Sequence[FrameStats]) -> FrameStats:
+        """All frames of several trials pooled, as S3.3 pools them."""
+        if not items:
+            arrays: dict[str, Any] = {f.name: np.zeros(0) for f in fields(FrameStats)}
+            arrays["moving"] = np.zeros(0, dtype=bool)
+            return FrameStats(**arrays)
+        return FrameStats(**{f.name: np.concatenate([getattr(i, f.name) for i in items]) for f in fields(FrameStats)})
+
+
+def longest_section(suspended_inner: BoolArray, fz: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Longest run of suspended inner wheels bounded by two wheels, per frame.
+
+    ``suspended_inner[:, k-1]`` says wheel k qualifies as an inner wheel of a suspended section. A
+    section from wheel a to wheel b (a < b) spans b - a links; every wheel strictly between must
+    qualify, and the end wheels must not (so the run is maximal). At least one inner wheel is
+    required. Ties go to the most anterior section. Returns (links, F_r,z[a] + F_r,z[b]).
+    """
+    n = suspended_inner.shape[0]
+    links = np.full(n, np.nan)
+    ends = np.full(n, np.nan)
+    for r in range(n):
+        row = suspended_inner[r]
+        best, best_a = 0, -1
+        k = 1  # wheel index 0 (wheel 1) cannot be inner
+        while k < N_WHEELS - 1:
+            if row[k] and not row[k - 1]:
+                j = k
+                while j < N_WHEELS - 1 and row[j]:
+                    j += 1
+                # inner wheels k..j-1, ends k-1 and j (0-based)
+                if j < N_WHEELS and not row[j] and j - (k - 1) > best:
+                    best, best_a = j - (k - 1), k - 1
+                k = j
+            k += 1
+        if best >= 2:
+            links[r] = best
+            ends[r] = fz[r, best_a] + fz[r, best_a + best]
+    return links, ends
+
+
+def frame_stats(frames: Frames, rf: ReactionForces, torque_constant: float) -> FrameStats:
+    """The S3.3 per-frame quantities of one trial."""
+    n = frames.n
+    tau = torque_constant * frames.current[:, :N_CONTROLLED]
+    # criterion 1: wheel reads no force
+    no_contact = np.isfinite(frames.force) & (frames.force <= 0)
+    l1, f1 = longest_section(no_contact, rf.fz)
+    # criterion 2: wheel k (k >= 2) sits on joint k-1; inner when that joint's torque is negative
+    neg = np.zeros((n, N_WHEELS), dtype=bool)
+    neg[:, 1:] = np.isfinite(tau) & (tau < 0)
+    l2, f2 = longest_section(neg, rf.fz)
+    tau_ok = np.isfinite(tau).any(axis=1)
+    j = np.argmax(np.where(np.isfinite(tau), tau, -np.inf), axis=1)
+    max_tau = np.where(tau_ok, tau[np.arange(n), j], np.nan)
+    # joint j (1-based j+1) carries wheel j+2, i.e. column j+1
+    near_f = np.where(tau_ok, rf.fz[np.arange(n), np.minimum(j + 1, N_WHEELS - 1)], np.nan)
+    fz = np.where(np.isfinite(rf.fz) & (rf.fz > 0), rf.fz, -np.inf)
+    has_fz = np.isfinite(fz).any(axis=1)
+    imax = np.argmax(fz, axis=1)
+    slope_max = np.where(has_fz, rf.slope[np.arange(n), imax], np.nan)
+    touching = np.isfinite(rf.magnitude) & (rf.magnitude > 0)
+    beta = np.where(touching, rf.slope, np.inf)
+    slope_steep = np.where(touching.any(axis=1), np.min(beta, axis=1), np.nan)
+    window = max(1, round(HEAD_SMOOTHING / frames.dt))
+    head_x = moving_average(frames.wheel_x[:, :1], window)[:, 0]
+    speed = np.gradient(head_x, frames.dt) if n > 1 else np.full(n, np.nan)
+    moving = np.isfinite(speed) & (speed > HEAD_SPEED_THRESHOLD)
+    return FrameStats(l1, f1, l2, f2, max_tau, near_f, slope_max, slope_steep, moving, speed)
+
+
+def regression(x: FloatArray, y: FloatArray) -> Regression:
+    """Linear regression of y on x over the frames where both are finite."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    xs, ys = np.asarray(x)[ok], np.asarray(y)[ok]
+    if xs.size < 3 or np.ptp(xs) == 0:
+        raise StatsError(f"a regression needs 3 or more frames with varying x, got {xs.size}")
+    res = sps.linregress(xs, ys)
+    return Regression(
+        float(res.slope),
+        float(res.intercept),
+        float(res.rvalue) ** 2,
+        float(res.pvalue),
+        int(xs.size - 2),
+        int(xs.size),
+        float(res.stderr),
+    )
+
+
+def anova(*groups: FloatArray) -> Anova:
+    """One-way ANOVA over the finite values of each group."""
+    clean = [np.asarray(g)[np.isfinite(g)] for g in groups]
+    if len(clean) < 2 or any(c.size < 2 for c in clean):
+        raise StatsError(f"an ANOVA needs 2 or more groups of 2 or more values, got sizes {[c.size for c in clean]}")
+    res = sps.f_oneway(*clean)
+    total = sum(c.size for c in clean)
+    return Anova(
+        float(res.statistic),
+        float(res.pvalue),
+        len(clean) - 1,
+        total - len(clean),
+        tuple(float(c.mean()) for c in clean),
+        tuple(int(c.size) for c in clean),
+    )
+
+
+def ideal_torque(force_z: FloatArray, n_f: int, n_b: int, link_length: float, link_weight: float) -> FloatArray:
+    """S3.3's quasi-static three-wheel relation: tau = n_f n_b/(n_f+n_b) L F_z1 - (n_f+n_b)/2 w L."""
+    k = n_f * n_b / (n_f + n_b)
+    out: FloatArray = k * link_length * np.asarray(force_z, dtype=float) - (n_f + n_b) / 2.0 * link_weight * link_length
+    return out
+
+
+@dataclass(frozen=True)
+class StatsSummary:
+    """The S3.3 tests on pooled frames; a test with too little data is None with the reason in notes."""
+
+    suspended_force: Regression | None
+    suspended_torque: Regression | None
+    torque_force: Regression | None
+    slope_max_force: Anova | None
+    slope_steepest: Anova | None
+    notes: tuple[str, ...]
+
+
+def summarize(pooled: FrameStats) -> StatsSummary:
+    """Run the three regressions and two ANOVAs of S3.3."""
+    notes: list[str] = []
+
+    def reg(name: str, x: FloatArray, y: FloatArray) -> Regression | None:
+        try:
+            return regression(x, y)
+        except StatsError as exc:
+            notes.append(f"{name}: {exc}")
+            return None
+
+    def av(name: str, values: FloatArray) -> Anova | None:
+        try:
+            return anova(values[pooled.moving], values[~pooled.moving])
+        except StatsError as exc:
+            notes.append(f"{name}: {exc}")
+            return None
+
+    return StatsSummary(
+        reg("suspended links (no contact) vs end force", pooled.suspended_links_force, pooled.end_force_force),
+        reg("suspended links (negative torques) vs end force", pooled.suspended_links_torque, pooled.end_force_torque),
+        reg("max torque vs nearest-wheel force", pooled.nearest_force, pooled.max_torque),
+        av("slope under the largest vertical force, moving vs stuck", pooled.slope_max_force),
+        av("steepest slope in contact, moving vs stuck", pooled.slope_steepest),
+        tuple(notes),
+    )
+
+
+def degrees(x: float) -> float:
+    return math.degrees(x)

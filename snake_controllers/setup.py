@@ -12,7 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "numpy"],
     zip_safe=False,
     maintainer="Snake robot developers",
     maintainer_email="dev@snake-robot.invalid",
@@ -27,6 +27,14 @@ setup(
             "controllers = snake_controllers.commands.controllers",
         ],
         "snake_controllers.controllers": [
+            "P = snake_controllers.controllers.p:P",
+            "P+HC = snake_controllers.controllers.p_hc:PHc",
+            "P+HC-tau = snake_controllers.controllers.p_hc_tau:PHcTau",
+            "P+BC(A) = snake_controllers.controllers.p_bc_a:PBcA",
+            "P+BC(B) = snake_controllers.controllers.p_bc_b:PBcB",
+            "P+BC(C) = snake_controllers.controllers.p_bc_c:PBcC",
+            "P+HC+AP(A) = snake_controllers.controllers.p_hc_ap_a:PHcApA",
+            "P+HC+AP(B) = snake_controllers.controllers.p_hc_ap_b:PHcApB",
         ],
     },
 )

@@ -1,0 +1,1 @@
+"""``snake`` subcommands provided by snake_controllers."""

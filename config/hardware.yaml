@@ -15,6 +15,23 @@ motors:
   position_p_gain: 800     # control-table defaults of the XM430 (e-manual)
   position_i_gain: 0
   position_d_gain: 0
+  # theta_j = direction * (ticks - zero) * 2 pi / 4096 (docs/hardware.md); measure zero with the chain straight
+  pitch_zero: [2048, 2048, 2048, 2048, 2048, 2048, 2048, 2048, 2048, 2048]
+  pitch_direction: [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+  yaw_zero: [2048, 2048, 2048, 2048, 2048, 2048, 2048, 2048, 2048]
+  yaw_direction: [1, 1, 1, 1, 1, 1, 1, 1, 1]
+  active_wheel_direction: 1
+  yaw_limit: 20 deg
+  velocity_limit: 4 rad/s
+  min_firmware: 38
+  fast_sync_read: true     # used only when every servo's firmware has it (v45 on)
+  bus_watchdog: 100 ms     # addr 98: servos stop when the host is silent this long
+  latency_timer: 1 ms      # FTDI latency timer of the U2D2 (udev rule in docs/hardware.md)
+  retry_budget: 12 ms
+  lost_after: 500 ms
+  reopen_period: 500 ms
+  housekeeping_period: 1 s
+  torque_on_start: true
 sensors:
   port: /dev/ttyACM0
   baud: 115200
@@ -23,3 +40,6 @@ sensors:
     v_ref: 3.3 V
     r_m: 10 kohm
     max_force: 20 N
+  late_after: 100 ms
+  stale_after: 500 ms
+  reopen_period: 500 ms

@@ -30,11 +30,44 @@ class MotorsConfig:
     position_p_gain: int = spec(800, ge=0, le=16383, doc="Position P Gain (addr 84), XM430 default")
     position_i_gain: int = spec(0, ge=0, le=16383, doc="Position I Gain (addr 82)")
     position_d_gain: int = spec(0, ge=0, le=16383, doc="Position D Gain (addr 80)")
+    pitch_zero: tuple[int, ...] = spec(
+        [2048] * N_PITCH, ge=0, le=4095, length=N_PITCH, doc="Present Position ticks (addr 132) at theta_j = 0"
+    )
+    pitch_direction: tuple[int, ...] = spec(
+        [1] * N_PITCH, ge=-1, le=1, length=N_PITCH, doc="+1 when ticks grow with theta_j, -1 when they fall"
+    )
+    yaw_zero: tuple[int, ...] = spec([2048] * (N_PITCH - 1), ge=0, le=4095, length=N_PITCH - 1)
+    yaw_direction: tuple[int, ...] = spec([1] * (N_PITCH - 1), ge=-1, le=1, length=N_PITCH - 1)
+    active_wheel_direction: int = spec(1, ge=-1, le=1, doc="+1 when a positive Goal Velocity drives forward")
+    yaw_limit: float = spec(0.35, unit="rad", gt=0.0, le=3.14, doc="yaw goals are clamped to +-this")
+    velocity_limit: float = spec(4.0, unit="rad/s", gt=0.0, le=20.0, doc="largest goal velocity (active wheel)")
+    min_firmware: int = spec(38, ge=0, le=255, doc="lowest Firmware Version (addr 6) accepted at start")
+    fast_sync_read: bool = spec(True, doc="use Fast Sync Read (0x8A) where every servo's firmware has it")
+    bus_watchdog: float = spec(
+        0.1, unit="s", ge=0.0, le=2.54, doc="Bus Watchdog (addr 98, 20 ms steps): servos stop when the host is silent"
+    )
+    latency_timer: float = spec(0.001, unit="s", ge=0.001, le=0.016, doc="USB-serial latency timer to request")
+    retry_budget: float = spec(
+        0.012, unit="s", ge=0.0, le=0.5, doc="time one cycle may spend retrying a failed read before giving up"
+    )
+    lost_after: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="no servo answering this long: the bus is lost")
+    reopen_period: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="how often a lost port is reopened")
+    housekeeping_period: float = spec(
+        1.0, unit="s", gt=0.0, le=60.0, doc="how often temperature (addr 146) and voltage (addr 144) are read"
+    )
+    torque_on_start: bool = spec(True, doc="enable torque once goals equal present positions")
 
     def check(self) -> list[tuple[str, str, str]]:
         ids = [*self.pitch_ids, *self.yaw_ids, self.active_wheel_id]
         dup = sorted({i for i in ids if ids.count(i) > 1})
-        return [("pitch_ids", f"duplicate IDs {dup}", "every servo a distinct ID")] if dup else []
+        found = [("pitch_ids", f"duplicate IDs {dup}", "every servo a distinct ID")] if dup else []
+        for key in ("pitch_direction", "yaw_direction"):
+            values: tuple[int, ...] = getattr(self, key)
+            if 0 in values:
+                found.append((key, f"0 at index {values.index(0)}", "+1 or -1"))
+        if self.active_wheel_direction == 0:
+            found.append(("active_wheel_direction", "0", "+1 or -1"))
+        return found
 
 
 @dataclass(frozen=True)
@@ -54,6 +87,11 @@ class SensorsConfig:
     baud: int = spec(115200, gt=0)
     rate: float = spec(23.0, unit="Hz", gt=0.0, le=1000.0)
     fsr: FsrCircuit = spec(FsrCircuit())
+    late_after: float = spec(
+        0.1, unit="s", gt=0.0, le=5.0, doc="a line arriving this much later than its board time implies is late"
+    )
+    stale_after: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="no valid line this long: the board is silent")
+    reopen_period: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="how often a lost port is reopened")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,86 @@
+"""A pseudo-terminal standing in for a USB serial device, reachable by a stable path that a 'cable pull' removes."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import tty
+from pathlib import Path
+
+
+class PtyError(Exception):
+    """The pseudo-terminal could not be created or written."""
+
+
+class PtyDevice:
+    """The device end (master) of a pty; ``path`` is a symlink to the slave that a driver opens like /dev/ttyUSB0."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.master: int | None = None
+        self._slave: int | None = None
+        self.plug()
+
+    @property
+    def plugged(self) -> bool:
+        return self.master is not None
+
+    def plug(self) -> None:
+        """Create a fresh pty and point ``path`` at it, as udev does when the cable comes back."""
+        if self.master is not None:
+            return
+        master, slave = os.openpty()
+        # raw from the start: no echo or newline translation before the driver configures the port
+        tty.setraw(slave)
+        tty.setraw(master)
+        os.set_blocking(master, False)
+        self.master, self._slave = master, slave
+        tmp = self.path.with_name(self.path.name + ".new")
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        tmp.symlink_to(os.ttyname(slave))
+        tmp.replace(self.path)
+
+    def pull(self) -> None:
+        """The cable is pulled: the device path disappears and the driver's open descriptor hangs up."""
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+        for fd in (self.master, self._slave):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self.master = self._slave = None
+
+    def read(self, timeout: float) -> bytes:
+        """Whatever the driver sent, waiting up to ``timeout`` s; b'' when nothing came or unplugged."""
+        fd = self.master
+        if fd is None:
+            return b""
+        try:
+            ready, _, _ = select.select([fd], [], [], timeout)
+            if not ready:
+                return b""
+            return os.read(fd, 65536)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError:
+            return b""
+
+    def write(self, data: bytes) -> None:
+        fd = self.master
+        if fd is None:
+            return
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(fd, view)
+            except BlockingIOError:
+                select.select([], [fd], [], 0.01)
+                continue
+            except OSError as exc:
+                raise PtyError(f"writing to {self.path} failed: {exc}") from exc
+            view = view[n:]
+
+    def close(self) -> None:
+        self.pull()

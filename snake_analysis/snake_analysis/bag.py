@@ -243,9 +243,32 @@ def _sorted(rows: list[tuple[float, Any]]) -> list[Any]:
     return [m for _, m in sorted(rows, key=lambda r: r[0])]
 
 
+def _typestore_for(connections: list[Any]) -> Any:
+    """Types from the bag's embedded definitions, with snake_msgs and Jazzy's types where the bag has none."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+    store = snake_typestore()
+    for conn in connections:
+        fmt, text = conn.msgdef.format, conn.msgdef.data
+        if fmt == MessageDefinitionFormat.NONE or not text:
+            continue
+        try:
+            types = (
+                get_types_from_msg(text, conn.msgtype)
+                if fmt == MessageDefinitionFormat.MSG
+                else get_types_from_idl(text)
+            )
+            # the bag's own definition wins, since it describes the bytes that were written
+            store.register({k: v for k, v in types.items() if k == conn.msgtype or k not in store.fielddefs})
+        except Exception:  # a definition rosbags cannot parse: the shipped .msg files still describe it
+            continue
+    return store
+
+
 def read_bag(path: Path) -> BagData:
-    """Read the topics the analysis needs from the bag directory (or .mcap file) at ``path``."""
-    from rosbags.highlevel import AnyReader
+    """Read the topics the analysis needs from the bag directory at ``path``."""
+    from rosbags.rosbag2 import Reader
 
     path = Path(path)
     if not path.exists():
@@ -256,13 +279,13 @@ def read_bag(path: Path) -> BagData:
     col = _Collector()
     stamped: dict[str, list[tuple[float, Any]]] = {t: [] for t in TOPICS}
     try:
-        with AnyReader([path], default_typestore=snake_typestore()) as reader:
+        # Reader, not AnyReader: a recorder's type hash that differs from rosbags' own must not stop the analysis.
+        with Reader(path) as reader:
             conns = [c for c in reader.connections if c.topic in TOPICS]
+            store = _typestore_for(conns)
             for conn, _ts, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg = store.deserialize_cdr(raw, conn.msgtype)
                 stamped[conn.topic].append((_stamp(msg), msg))
-    except BagError:
-        raise
     except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
         raise BagError(path, f"unreadable bag ({type(exc).__name__}: {exc})") from exc
     for topic in TOPICS:

@@ -122,8 +122,8 @@ def hist2d(
     if reg is not None and xs.size:
         gx = np.array([xs.min(), xs.max()])
         ax.plot(gx, reg.slope * gx + reg.intercept, "r-", lw=1.5, label=f"fit: r²={reg.r2:.2f}, P={reg.p:.2g}")
-    for label, rx, ry in reference or []:
-        ax.plot(rx, ry, "k--", lw=1, label=label)
+    for i, (label, rx, ry) in enumerate(reference or []):
+        ax.plot(rx, ry, color="k", ls=("--", ":", "-.")[i % 3], lw=1, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)

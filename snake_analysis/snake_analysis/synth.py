@@ -262,3 +262,66 @@ def write_trial(out: Path, spec: SyntheticTrial) -> Path:
         }
         (directory / "result.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     return directory
+
+
+def tent_terrain(height: float = 0.12, length: float = 0.49) -> tuple[FloatArray, FloatArray]:
+    """Flat ground with a triangular bump from x = 0 to ``length``: an uphill then a downhill (beta < 0)."""
+    return np.array([-2.0, 0.0, length / 2, length, 3.0]), np.array([0.0, 0.0, height, 0.0, 0.0])
+
+
+def demo_trial(
+    controller: str = "P+HC", case: str = "i", seed: int = 0, duration: float = 4.0, **overrides: Any
+) -> SyntheticTrial:
+    """A trial with every figure's ingredients: the body draped over a bump, moving then stuck, wheels
+    losing and regaining contact, joint torques of both signs. Values vary with ``seed``; not physics."""
+    rng = np.random.default_rng(seed)
+    tx, tz = tent_terrain()
+    radius = 0.0435
+    spacing = 0.1
+    phase = rng.uniform(0, 2 * np.pi, N_WHEELS)
+    gain = 1.0 + 0.2 * rng.standard_normal()
+    stop = duration * rng.uniform(0.4, 0.7)
+
+    def head_x(t: float) -> float:
+        # 10 mm/s forward until ``stop``, then stuck
+        return 0.75 + 0.01 * min(t, stop)
+
+    def wheels(t: float) -> tuple[FloatArray, FloatArray]:
+        x = head_x(t) - spacing * np.arange(N_WHEELS + 1)
+        z = np.interp(x, tx, tz) + radius + 0.002 * (1 + np.sin(3 * t + phase[np.arange(N_WHEELS + 1) % N_WHEELS]))
+        return x, z
+
+    def pitch(t: float) -> FloatArray:
+        x, z = wheels(t)
+        phi = np.empty(N_LINKS)
+        phi[:N_WHEELS] = np.arctan2(z[:-1] - z[1:], x[:-1] - x[1:])
+        phi[N_WHEELS] = phi[N_WHEELS - 1]
+        return phi
+
+    def force(t: float) -> FloatArray:
+        return np.maximum(0.0, gain * (2.0 + 4.0 * np.sin(1.7 * t + phase)))
+
+    def current(t: float) -> FloatArray:
+        j = np.arange(N_PITCH)
+        return gain * (0.1 + 0.35 * np.sin(2.1 * t + phase[j] + j))
+
+    def voltage(t: float) -> FloatArray:
+        # read on some cycles only, like the bus node's slow registers
+        return np.full(N_PITCH, 13.8 if int(t * 31) % 3 == 0 else np.nan)
+
+    fields_: dict[str, Any] = {
+        "duration": duration,
+        "controller": controller,
+        "case": case,
+        "seed": seed,
+        "outcome": "success" if rng.uniform() < 0.6 else "failure",
+        "wheels": wheels,
+        "pitch": pitch,
+        "force": force,
+        "current": current,
+        "voltage": voltage,
+        "position": lambda t: np.zeros(N_PITCH),
+        "terrain": (tx, tz),
+    }
+    fields_.update(overrides)
+    return SyntheticTrial(**fields_)

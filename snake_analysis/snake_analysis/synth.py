@@ -104,32 +104,32 @@ class _Builder:
         T = self.T  # noqa: N806 - the typestore's class table, as rosbags names it
         n = N_PITCH
         if topic == "/motor_states":
-            cur = np.asarray(sp.current(t), dtype=float)
+            cur = np.ascontiguousarray(sp.current(t), dtype=float)
             return T["snake_msgs/msg/MotorStates"](
                 header=self.header(t),
                 name=self.joint_names,
                 id=np.arange(1, 2 * n, 2, dtype=np.uint8),
                 valid=np.ones(n, dtype=bool),
-                position=np.asarray(sp.position(t), dtype=float),
+                position=np.ascontiguousarray(sp.position(t), dtype=float),
                 velocity=np.zeros(n),
                 current=cur,
                 effort=1.78 * cur,
                 operating_mode=np.zeros(n, dtype=np.uint8),
                 torque_enabled=np.ones(n, dtype=bool),
-                hardware_error=np.asarray(sp.hardware_error(t), dtype=np.uint8),
+                hardware_error=np.ascontiguousarray(sp.hardware_error(t), dtype=np.uint8),
                 alert=np.zeros(n, dtype=bool),
                 temperature=np.full(n, 30.0),
-                voltage=np.asarray(sp.voltage(t), dtype=float),
+                voltage=np.ascontiguousarray(sp.voltage(t), dtype=float),
             )
         if topic == "/motor_commands":
             return T["snake_msgs/msg/MotorCommand"](
                 header=self.header(t),
                 name=self.joint_names[:9],
                 mode=np.full(9, 3, dtype=np.uint8),
-                goal=np.asarray(sp.position(t), dtype=float)[:9],
+                goal=np.ascontiguousarray(sp.position(t), dtype=float)[:9],
             )
         if topic == "/contact_forces":
-            f = np.asarray(sp.force(t), dtype=float)
+            f = np.ascontiguousarray(sp.force(t), dtype=float)
             volt = np.where(f > 0, 1.0, 0.0)
             return T["snake_msgs/msg/ContactForces"](
                 header=self.header(t),
@@ -154,13 +154,13 @@ class _Builder:
                 linear_acceleration_covariance=cov,
             )
         if topic == "/link_pitches":
-            p = np.asarray(sp.pitch(t), dtype=float)
+            p = np.ascontiguousarray(sp.pitch(t), dtype=float)
             return T["snake_msgs/msg/LinkPitches"](header=self.header(t), imu_pitch=float(p[-1]), pitch=p)
         if topic == "/wheel_tracking":
             x, z = sp.wheels(t)
             names = [f"wheel_{k}" for k in range(1, N_WHEELS + 1)] + ["active_wheel"]
             return T["snake_msgs/msg/WheelTracking"](
-                header=self.header(t), name=names, x=np.asarray(x, dtype=float), z=np.asarray(z, dtype=float)
+                header=self.header(t), name=names, x=np.ascontiguousarray(x, dtype=float), z=np.ascontiguousarray(z, dtype=float)
             )
         if topic == "/controller_status":
             return T["snake_msgs/msg/ControllerStatus"](
@@ -197,8 +197,8 @@ class _Builder:
         return self.T["snake_msgs/msg/TerrainProfile"](
             header=self.header(0.0),
             case_name=self.spec.case,
-            x=np.asarray(x, dtype=float),
-            z=np.asarray(z, dtype=float),
+            x=np.ascontiguousarray(x, dtype=float),
+            z=np.ascontiguousarray(z, dtype=float),
             finish_x=float(np.max(x)) - 0.1,
         )
 

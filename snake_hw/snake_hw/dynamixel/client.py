@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import termios
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -34,7 +35,8 @@ ROLE_YAW = "yaw"
 ROLE_WHEEL = "wheel"
 MODE_NAMES = {MODE_CURRENT: "current", MODE_VELOCITY: "velocity", MODE_POSITION: "position"}
 ALLOWED_MODES = {ROLE_PITCH: (MODE_POSITION, MODE_CURRENT), ROLE_YAW: (MODE_POSITION,), ROLE_WHEEL: (MODE_VELOCITY,)}
-SERIAL_ERRORS = (serial.SerialException, OSError)
+# a hung-up tty raises any of these, termios.error from tcflush among them
+SERIAL_ERRORS = (serial.SerialException, OSError, termios.error)
 
 
 class BusError(Exception):
@@ -244,9 +246,7 @@ class DynamixelBus:
             baud = self._read(s, ct.BAUD_RATE, 1)  # Baud Rate, addr 8
             if code is not None and baud != code:
                 raise BusError(f"{s.label()} has baud code {baud} (addr 8), config baud {self.cfg.baud} is code {code}")
-        self.fast = self.cfg.fast_sync_read and all(
-            s.firmware >= ct.FAST_SYNC_FIRMWARE for s in self.readable
-        )
+        self.fast = self.cfg.fast_sync_read and all(s.firmware >= ct.FAST_SYNC_FIRMWARE for s in self.readable)
         self.log(
             "Fast Sync Read (0x8A) per cycle"
             if self.fast
@@ -360,13 +360,17 @@ class DynamixelBus:
 
     # ---------------------------------------------------------------- the cycle
 
-    def cycle(self, stamp: float) -> MotorReadings:
-        """One bus cycle: the Sync Read of present current/velocity/position, then the Sync Write of goals."""
+    def cycle(self, clock: Callable[[], float]) -> MotorReadings:
+        """One bus cycle: the Sync Read of present current/velocity/position, then the Sync Write of goals.
+
+        ``clock`` gives the stamp, read when the Sync Read completed (docs/conventions.md, Time).
+        """
         port = self._need_port()
         before = self.stats.transactions
         bytes_before = port.bytes_in + port.bytes_out
         try:
             self._read_states()
+            stamp = clock()
             self._write_cycle()
             self._housekeeping()
         except SERIAL_ERRORS as exc:
@@ -602,7 +606,9 @@ class DynamixelBus:
             s = self._servo(name)
             if int(mode) not in ALLOWED_MODES[s.role]:
                 allowed = " or ".join(MODE_NAMES[m] for m in ALLOWED_MODES[s.role])
-                raise BusError(f"command rejected: joint {name}: {MODE_NAMES[int(mode)]} mode, {s.role} joints take {allowed}")
+                raise BusError(
+                    f"command rejected: joint {name}: {MODE_NAMES[int(mode)]} mode, {s.role} joints take {allowed}"
+                )
 
     def set_goals(self, cmd: JointCommand) -> list[str]:
         """Apply a command: switch modes where it asks, clamp to limits; returns what was clamped."""
@@ -713,8 +719,14 @@ class DynamixelBus:
             if s.hardware_error:
                 kinds = ct.describe_hardware_error(s.hardware_error)
                 serious = s.hardware_error & (HW_ERROR_OVERLOAD | HW_ERROR_OVERHEATING)
-                out.append((s, 2, f"hardware error: {kinds} (addr 70 = 0x{s.hardware_error:02x})" + (
-                    "; torque cut by the servo, reboot to recover" if serious else "")))
+                out.append(
+                    (
+                        s,
+                        2,
+                        f"hardware error: {kinds} (addr 70 = 0x{s.hardware_error:02x})"
+                        + ("; torque cut by the servo, reboot to recover" if serious else ""),
+                    )
+                )
             elif s.error & ERROR_ALERT:
                 out.append((s, 2, "alert bit set in the status packet"))
             elif not s.valid:

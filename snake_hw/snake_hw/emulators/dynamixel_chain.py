@@ -235,7 +235,9 @@ class DynamixelChain:
 
     def _handle(self, p: Packet, now: float) -> None:
         self.counts[f"0x{p.instruction:02x}"] += 1
-        targets = list(self.servos.values()) if p.id == BROADCAST_ID else [self.servos[p.id]] if p.id in self.servos else []
+        targets = (
+            list(self.servos.values()) if p.id == BROADCAST_ID else [self.servos[p.id]] if p.id in self.servos else []
+        )
         for s in targets:
             if now >= s.offline_until:
                 s.last_rx = now

@@ -1,0 +1,186 @@
+"""The bus node process against the emulated servo chain, over real rclpy/Fast DDS and real dynamixel-sdk on a pty."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import pytest
+
+from snake_core.config import load_config
+from snake_hw.dynamixel import control_table as ct
+from snake_hw.emulators.dynamixel_chain import DynamixelChain
+from snake_msgs.msg import MotorCommand
+from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+
+pytestmark = pytest.mark.ros
+
+CFG = load_config()
+PITCH = list(CFG.motors.pitch_ids)
+
+
+@pytest.fixture
+def chain(tmp_path: Path):
+    c = DynamixelChain.for_config(tmp_path / "ttyDXL", [*PITCH, *CFG.motors.yaw_ids], CFG.motors.active_wheel_id)
+    c.servo(PITCH[0]).position = 2048 + 512  # pitch_1 at +pi/4
+    c.servo(PITCH[1]).position = 2048 - 256  # pitch_2 at -pi/8
+    with c:
+        yield c
+
+
+def _bus(start_node, chain, config_copy, **extra: str):
+    params = {"port": str(chain.path), "config_dir": str(config_copy), "diagnostics_period": "0.5", **extra}
+    return start_node("dynamixel_bus_node", params)
+
+
+def _latest(listener, since: float = 0.0):
+    states = listener.get("/motor_states", since)
+    return states[-1] if states else None
+
+
+def _valid_state(listener, since: float = 0.0):
+    return listener.wait_for(lambda: [m for m in listener.get("/motor_states", since) if all(m.valid)], 15.0)
+
+
+def _command(listener, names, modes, goals):
+    listener.commands.publish(MotorCommand(name=list(names), mode=list(modes), goal=[float(g) for g in goals]))
+
+
+def test_states_rate_commands_modes_and_nan(listener, start_node, chain, config_copy) -> None:
+    node = _bus(start_node, chain, config_copy)
+    assert _valid_state(listener), "no all-valid /motor_states from the bus node"
+    t0 = time.monotonic()
+    time.sleep(1.5)
+    states = listener.get("/motor_states", t0)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 20.0 < rate < 40.0, f"/motor_states at {rate:.1f} Hz, configured 31 Hz"
+    m = states[-1]
+    assert m.name[:3] == ["pitch_1", "pitch_2", "pitch_3"] and len(m.name) == 19
+    i1, i2 = m.name.index("pitch_1"), m.name.index("pitch_2")
+    # torque went on with goal = present, so the joints have not moved from where they were
+    assert m.position[i1] == pytest.approx(math.pi / 4, abs=2e-3)
+    assert m.position[i2] == pytest.approx(-math.pi / 8, abs=2e-3)
+    assert chain.servo(PITCH[0]).table[ct.RETURN_DELAY_TIME] == 0
+    assert chain.servo(PITCH[0]).table[ct.BUS_WATCHDOG] == 5  # 100 ms in 20 ms steps
+    assert all(m.torque_enabled)
+
+    # a position goal, clamped to the joint limit where it exceeds it, and a switch to current mode
+    _command(listener, ["pitch_1", "pitch_2", "pitch_3"], [3, 0, 3], [0.2, 0.5, 50.0])
+    ok = listener.wait_for(
+        lambda: (s := _latest(listener)) is not None and abs(s.position[i1] - 0.2) < 0.01 and s.operating_mode[i2] == 0,
+        5.0,
+    )
+    assert ok, f"goal not reached or mode not switched: {_latest(listener)}"
+    s2 = chain.servo(PITCH[1])
+    assert s2.table[ct.OPERATING_MODE] == 0 and s2.torque
+    assert s2.get(ct.GOAL_CURRENT, 2, signed=True) == round(0.5 / ct.AMPERE_PER_UNIT)
+    upper = CFG.robot.joint_limits.upper[2]
+    assert chain.servo(PITCH[2]).get(ct.GOAL_POSITION, 4, signed=True) == 2048 + round(upper / ct.RAD_PER_TICK)
+
+    # a NaN goal is refused as a whole, named, and the servo keeps its goal
+    before = chain.servo(PITCH[2]).get(ct.GOAL_POSITION, 4, signed=True)
+    t1 = time.monotonic()
+    _command(listener, ["pitch_1", "pitch_3"], [3, 3], [0.0, math.nan])
+    loop = listener.wait_for(
+        lambda: [s for s in listener.statuses("dynamixel_bus: loop", t1) if "pitch_3" in s.message], 5.0
+    )
+    assert loop and "not finite" in loop[-1].message
+    assert chain.servo(PITCH[2]).get(ct.GOAL_POSITION, 4, signed=True) == before
+    assert abs(_latest(listener).position[i1] - 0.2) < 0.01
+
+    # back to position mode through the service: torque off, change, torque restored
+    res = listener.call(SetOperatingMode, "/motors/set_mode", SetOperatingMode.Request(name=["pitch_2"], mode=3))
+    assert res.success, res.message
+    assert s2.table[ct.OPERATING_MODE] == 3 and s2.torque
+    res = listener.call(SetTorque, "/motors/set_torque", SetTorque.Request(name=["pitch_4"], enable=False))
+    assert res.success and not chain.servo(PITCH[3]).torque
+    out = node.stop()
+    # shutdown policy 'hold': torque stays on and the watchdog is off so the servos keep holding
+    assert chain.servo(PITCH[0]).torque and chain.servo(PITCH[0]).table[ct.BUS_WATCHDOG] == 0, out
+
+
+def test_faults_reported_within_a_cycle_and_recovered(listener, start_node, chain, config_copy) -> None:
+    _bus(start_node, chain, config_copy)
+    assert _valid_state(listener)
+    period = 1.0 / CFG.motors.rate
+    i4 = 3
+
+    def reported(since: float, joint: str, level: int, text: str = ""):
+        return [
+            s
+            for s in listener.statuses(f"dynamixel_bus: {joint}", since)
+            if int.from_bytes(s.level, "little") >= level and text in s.message
+        ]
+
+    def first_invalid(since: float, index: int):
+        return [m for m in listener.get("/motor_states", since) if not m.valid[index]]
+
+    def stamp(msg) -> float:
+        return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    # a servo that stops answering
+    t = time.monotonic()
+    chain.servo(PITCH[3]).no_reply = True
+    assert listener.wait_for(lambda: first_invalid(t, i4), 3.0)
+    diag = listener.wait_for(lambda: reported(t, "pitch_4", 1), 3.0)
+    assert diag, "silent servo not on /diagnostics"
+    arrays = [
+        a for a in listener.get("/diagnostics", t) if any("pitch_4" in s.name and s.level != b"\x00" for s in a.status)
+    ]
+    assert stamp(arrays[0]) - stamp(first_invalid(t, i4)[0]) <= period + 1e-3
+    others = first_invalid(t, i4)[-1]
+    assert sum(others.valid) == len(others.valid) - 1  # the other servos keep reading
+    chain.servo(PITCH[3]).no_reply = False
+    assert listener.wait_for(lambda: (s := _latest(listener)) is not None and s.valid[i4], 3.0)
+
+    # a corrupted status packet: the reading is not used and the servo is flagged
+    t = time.monotonic()
+    chain.servo(PITCH[5]).bad_crc = True
+    assert listener.wait_for(lambda: first_invalid(t, 5), 3.0)
+    assert listener.wait_for(lambda: reported(t, "pitch_6", 1), 3.0)
+    chain.servo(PITCH[5]).bad_crc = False
+
+    # overload: the alert bit, Hardware Error Status decoded, torque cut; reboot restores mode, goal, torque
+    t = time.monotonic()
+    goal = chain.servo(PITCH[6]).get(ct.GOAL_POSITION, 4, signed=True)
+    chain.servo(PITCH[6]).overload()
+    assert listener.wait_for(lambda: reported(t, "pitch_7", 2, "overload"), 3.0)
+    state = listener.wait_for(lambda: [m for m in listener.get("/motor_states", t) if m.hardware_error[6] & 0x20], 3.0)
+    assert state and state[-1].alert[6]
+    res = listener.call(RebootMotors, "/motors/reboot", RebootMotors.Request(name=[]))
+    assert res.success and res.rebooted == ["pitch_7"], res.message
+    s7 = chain.servo(PITCH[6])
+    assert s7.torque and s7.hardware_error == 0 and s7.get(ct.GOAL_POSITION, 4, signed=True) == goal
+    t = time.monotonic()
+    assert listener.wait_for(lambda: reported(t, "pitch_7", 0) and not reported(t, "pitch_7", 2), 3.0)
+
+    # the USB cable is pulled: reported at once, motors stop by their watchdog, back after replug
+    t = time.monotonic()
+    chain.pull_cable()
+    down = listener.wait_for(
+        lambda: [s for s in listener.statuses("dynamixel_bus: loop", t) if s.level == b"\x02"], 3.0
+    )
+    assert down, "pulled cable not reported"
+    time.sleep(0.3)
+    assert chain.servo(PITCH[0]).table[ct.BUS_WATCHDOG] == 0xFF  # tripped: the servos stopped themselves
+    chain.plug_cable()
+    t = time.monotonic()
+    assert _valid_state(listener, t), "no valid states after the cable came back"
+    assert chain.servo(PITCH[0]).table[ct.BUS_WATCHDOG] == 5 and chain.servo(PITCH[0]).torque
+    loop = listener.wait_for(
+        lambda: [s for s in listener.statuses("dynamixel_bus: loop", t) if s.level == b"\x00"], 3.0
+    )
+    values = {kv.key: kv.value for kv in loop[-1].values}
+    assert int(values["reopens"]) >= 1 and int(values["comm_errors"]) > 0
+
+
+def test_missing_servo_at_start_is_named_and_retried(listener, start_node, chain, config_copy) -> None:
+    chain.servo(PITCH[4]).no_reply = True
+    _bus(start_node, chain, config_copy)
+    diag = listener.wait_for(lambda: [s for s in listener.statuses("dynamixel_bus: loop") if "ID 9" in s.message], 10.0)
+    assert diag and "pitch_5" in diag[-1].message
+    assert not any(chain.servo(i).torque for i in PITCH)  # nothing was enabled on an incomplete bus
+    chain.servo(PITCH[4]).no_reply = False
+    assert _valid_state(listener), "bus did not come up once the servo answered"

@@ -160,7 +160,10 @@ class _Builder:
             x, z = sp.wheels(t)
             names = [f"wheel_{k}" for k in range(1, N_WHEELS + 1)] + ["active_wheel"]
             return T["snake_msgs/msg/WheelTracking"](
-                header=self.header(t), name=names, x=np.ascontiguousarray(x, dtype=float), z=np.ascontiguousarray(z, dtype=float)
+                header=self.header(t),
+                name=names,
+                x=np.ascontiguousarray(x, dtype=float),
+                z=np.ascontiguousarray(z, dtype=float),
             )
         if topic == "/controller_status":
             return T["snake_msgs/msg/ControllerStatus"](
@@ -287,8 +290,10 @@ def demo_trial(
         return 0.75 + 0.01 * min(t, stop)
 
     def wheels(t: float) -> tuple[FloatArray, FloatArray]:
-        x = head_x(t) - spacing * np.arange(N_WHEELS + 1)
-        z = np.interp(x, tx, tz) + radius + 0.002 * (1 + np.sin(3 * t + phase[np.arange(N_WHEELS + 1) % N_WHEELS]))
+        x: FloatArray = head_x(t) - spacing * np.arange(N_WHEELS + 1, dtype=float)
+        z: FloatArray = (
+            np.interp(x, tx, tz) + radius + 0.002 * (1 + np.sin(3 * t + phase[np.arange(N_WHEELS + 1) % N_WHEELS]))
+        )
         return x, z
 
     def pitch(t: float) -> FloatArray:

@@ -56,7 +56,7 @@ def test_an_bag_truncated_file_names_the_bag(tmp_path: Path) -> None:
 
 
 def test_an_bag_not_a_bag(tmp_path: Path) -> None:
-    with pytest.raises(BagError, match="metadata.yaml"):
+    with pytest.raises(BagError, match=r"metadata\.yaml"):
         read_bag(tmp_path)
 
 

@@ -19,9 +19,7 @@ K = Constants.from_config()
 def test_an_metrics_clearance_of_wheels_at_known_height(tmp_path: Path, height: float) -> None:
     # wheel k at its own height above flat ground; clearance averages them
     lift = height * (1.0 + 0.1 * np.arange(11))
-    spec = SyntheticTrial(
-        duration=1.0, wheels=lambda t: (-0.1 * np.arange(11) + 0.01 * t, K.wheel_radius + lift)
-    )
+    spec = SyntheticTrial(duration=1.0, wheels=lambda t: (-0.1 * np.arange(11) + 0.01 * t, K.wheel_radius + lift))
     m = analyze_trial(write_trial(tmp_path, spec))
     assert m.clearance == pytest.approx(float(np.mean(lift[:10])), abs=1e-9)
     assert m.success == 1.0 and m.outcome == "success"

@@ -1,0 +1,52 @@
+"""The FSR board and IMU as the twin produces them: raw divider voltages through the inverse calibration (S1.4-S1.5)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from snake_core.config import SnakeConfig
+from snake_core.fsr import G, wheel_forces_from_voltages
+
+FloatArray = NDArray[np.float64]
+
+
+class FsrBoard:
+    """Twenty FSR circuits: wheel forces in, voltages and the bridge's converted forces out."""
+
+    def __init__(self, config: SnakeConfig, rng: np.random.Generator) -> None:
+        circuit = config.sensors.fsr
+        self.v_ref = circuit.v_ref
+        self.r_m = circuit.r_m
+        self.max_force = circuit.max_force
+        self.fits = [(s.k, s.b) for s in config.fsr_calibration.sensors]
+        self.noise = config.sim.noise.fsr_voltage
+        self.step = config.sim.noise.fsr_voltage_step
+        self.rng = rng
+        self._k = np.array([k for k, _ in self.fits])
+        self._b = np.array([b for _, b in self.fits])
+
+    def voltages(self, wheel_force: FloatArray) -> FloatArray:
+        """Voltages of FSR 1..20 for each wheel's force normal to its link; each side carries half.
+
+        Vectorised snake_core.fsr.voltage_from_force (test_twin_sensors checks they agree).
+        """
+        halves = np.repeat(np.maximum(wheel_force, 0.0) / 2.0, 2)
+        loaded = halves > 0.0
+        with np.errstate(divide="ignore"):
+            resistance = np.exp((np.log(np.where(loaded, halves, 1.0)) - math.log(G) - self._b) / self._k)
+        volts = np.where(loaded, self.v_ref * self.r_m / (resistance + self.r_m), 0.0)
+        if self.noise > 0.0:
+            volts = volts + loaded * self.rng.normal(0.0, self.noise, volts.shape)
+        if self.step > 0.0:
+            volts = np.round(volts / self.step) * self.step
+        # An unloaded FSR is an open circuit: exactly 0 V, whatever the noise (S1.4's arm stopper).
+        out: FloatArray = np.where(loaded, np.clip(volts, 0.0, self.v_ref), 0.0)
+        return out
+
+    def convert(self, volts: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The bridge's conversion, unchanged (snake_core.fsr): left and right forces per wheel."""
+        left, right = wheel_forces_from_voltages(volts.tolist(), self.fits, self.v_ref, self.r_m, self.max_force)
+        return np.array(left), np.array(right)

@@ -25,7 +25,8 @@ class HeadConformation(PropagatingController):
     def head_goal(self, t_rel: float, dt: float, obs: Observation) -> float:
         p = self.params
         rate = eq3(float(obs.force[0]), p.gain, p.target_force, p.max_force_error)
-        return self.head + dt * rate
+        # the integrator stops at the joint limits, so a long loss of contact cannot wind it up
+        return min(max(self.head + dt * rate, self.robot.joint_limits.lower[0]), self.robot.joint_limits.upper[0])
 
 
 class PHc(HeadConformation):

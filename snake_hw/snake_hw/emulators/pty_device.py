@@ -76,7 +76,10 @@ class PtyDevice:
             try:
                 n = os.write(fd, view)
             except BlockingIOError:
-                select.select([], [fd], [], 0.01)
+                # nobody reads the other end and the pty buffer is full: drop the rest, as a UART would
+                _, writable, _ = select.select([], [fd], [], 0.05)
+                if not writable:
+                    return
                 continue
             except OSError as exc:
                 raise PtyError(f"writing to {self.path} failed: {exc}") from exc

@@ -1,0 +1,161 @@
+"""The FSR/IMU bridge node: Arduino lines in, /contact_forces, /imu, /link_pitches and /diagnostics out."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import Imu
+
+from snake_core.config import ConfigError, load_config
+from snake_hw import topics
+from snake_hw.bridge.core import BridgeCore
+from snake_hw.bridge.reader import SerialLineReader
+from snake_hw.msgconv import contact_to_msg, header, imu_to_msg, link_pitches_to_msg
+from snake_msgs.msg import ContactForces, LinkPitches, MotorStates
+
+PITCH_NAMES = tuple(f"pitch_{j}" for j in range(1, 11))
+
+
+class BridgeNode(Node):
+    """Serial reading happens in its own thread; publishing is thread-safe in rclpy, so lines go out as they come."""
+
+    def __init__(self) -> None:
+        super().__init__("fsr_imu_bridge")
+        config_dir = self.declare_parameter("config_dir", "").value
+        port = self.declare_parameter("port", "").value
+        period = float(self.declare_parameter("diagnostics_period", 1.0).value)
+        cfg = load_config(Path(config_dir) if config_dir else None)
+        self.sensors = cfg.sensors
+        self.core = BridgeCore(cfg.sensors, cfg.fsr_calibration, cfg.robot.imu.offset)
+        self.contact_pub = self.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
+        self.imu_pub = self.create_publisher(Imu, topics.IMU, topics.DATA_QOS)
+        self.pitch_pub = self.create_publisher(LinkPitches, topics.LINK_PITCHES, topics.DATA_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
+        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_states, topics.DATA_QOS)
+        self.lock = threading.Lock()
+        self.diag_lock = threading.Lock()  # the reader thread and the timer both report
+        self.theta: dict[str, float] = {}
+        self.port_state = "not opened yet"
+        self.connected = False
+        self.last_good = time.monotonic()
+        self.reported = (0, 0, 0)
+        self.reader = SerialLineReader(
+            port or cfg.sensors.port,
+            cfg.sensors.baud,
+            self._on_line,
+            self.now,
+            self._on_port,
+            cfg.sensors.reopen_period,
+        )
+        self.create_timer(period, self.publish_diagnostics)
+        self.reader.start()
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_states(self, msg: MotorStates) -> None:
+        with self.lock:
+            for name, valid, pos in zip(msg.name, msg.valid, msg.position, strict=False):
+                if valid and name in PITCH_NAMES:
+                    self.theta[name] = float(pos)
+
+    def _on_port(self, connected: bool, why: str) -> None:
+        self.connected = connected
+        self.port_state = why
+        if connected:
+            self.core.stats.reopens = max(0, self.reader.opens - 1)
+            self.core.reset_stream()
+            self.get_logger().info(why)
+        else:
+            self.get_logger().error(why, throttle_duration_sec=5.0)
+        self.publish_diagnostics()
+
+    def _on_line(self, raw: bytes, arrival: float) -> None:
+        out = self.core.line(raw, arrival)
+        stats = self.core.stats
+        if out is not None:
+            self.last_good = time.monotonic()
+            contact, imu = out
+            self.contact_pub.publish(contact_to_msg(contact))
+            self.imu_pub.publish(imu_to_msg(imu))
+            with self.lock:
+                theta = [self.theta.get(n) for n in PITCH_NAMES]
+            # S1.2 needs every joint angle; until /motor_states has them all there is nothing honest to publish
+            if all(t is not None for t in theta):
+                self.pitch_pub.publish(
+                    link_pitches_to_msg(self.core.link_pitches(imu, [float(t) for t in theta if t is not None]))
+                )
+        counts = (stats.corrupt, stats.dropped, stats.late)
+        if counts != self.reported:
+            # a fault reaches /diagnostics with the line that showed it, not at the next periodic report
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        with self.diag_lock:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        st = self.core.stats
+        silent = time.monotonic() - self.last_good
+        if not self.connected:
+            level, message = DiagnosticStatus.ERROR, self.port_state
+        elif silent > self.sensors.stale_after:
+            level, message = DiagnosticStatus.ERROR, f"no valid line for {silent:.1f} s"
+        elif (st.corrupt, st.dropped, st.late) != self.reported:
+            level, message = (
+                DiagnosticStatus.WARN,
+                f"corrupt {st.corrupt}, dropped {st.dropped}, late {st.late}: {st.last_error}",
+            )
+        else:
+            level, message = DiagnosticStatus.OK, "ok"
+        self.reported = (st.corrupt, st.dropped, st.late)
+        values = {
+            "port": self.reader.port,
+            "connected": self.connected,
+            "good_lines": st.good,
+            "corrupt_lines": st.corrupt,
+            "dropped_lines": st.dropped,
+            "late_lines": st.late,
+            "overlong_runs": self.reader.splitter.overlong,
+            "reopens": st.reopens,
+            "last_error": st.last_error,
+            "joint_angles_known": len(self.theta),
+        }
+        status = DiagnosticStatus(
+            level=level,
+            name="fsr_imu_bridge: board",
+            message=message,
+            hardware_id=self.reader.port,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
+        self.diag_pub.publish(DiagnosticArray(header=header(self.now()), status=[status]))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node: BridgeNode | None = None
+    try:
+        node = BridgeNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f"fsr_imu_bridge_node: {exc}")
+        raise SystemExit(2) from exc
+    finally:
+        if node is not None:
+            node.reader.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -125,19 +125,27 @@ def msg_dir() -> Path | None:
     return None
 
 
-def snake_typestore() -> Any:
-    """A Jazzy typestore with snake_msgs registered from the .msg files, for bags without definitions."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+def _shipped_snake_types() -> dict[str, Any]:
+    from rosbags.typesys import get_types_from_msg
 
-    store = get_typestore(Stores.ROS2_JAZZY)
     directory = msg_dir()
-    if directory is None:
-        return store
     types: dict[str, Any] = {}
+    if directory is None:
+        return types
     for name in SNAKE_TYPES:
         text = (directory / f"{name}.msg").read_text(encoding="utf-8")
         types.update(get_types_from_msg(text, f"snake_msgs/msg/{name}"))
-    store.register(types)
+    return types
+
+
+def snake_typestore(embedded: dict[str, Any] | None = None) -> Any:
+    """A Jazzy typestore with snake_msgs: the bag's ``embedded`` definitions first, the .msg files for the rest."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    own = {k: v for k, v in (embedded or {}).items() if k not in store.fielddefs}
+    shipped = {k: v for k, v in _shipped_snake_types().items() if k not in own}
+    store.register({**shipped, **own})
     return store
 
 
@@ -244,26 +252,28 @@ def _sorted(rows: list[tuple[float, Any]]) -> list[Any]:
 
 
 def _typestore_for(connections: list[Any]) -> Any:
-    """Types from the bag's embedded definitions, with snake_msgs and Jazzy's types where the bag has none."""
+    """Types from the bag's embedded definitions, with the shipped ones where the bag has none or bad ones."""
     from rosbags.interfaces import MessageDefinitionFormat
     from rosbags.typesys import get_types_from_idl, get_types_from_msg
 
-    store = snake_typestore()
+    embedded: dict[str, Any] = {}
     for conn in connections:
         fmt, text = conn.msgdef.format, conn.msgdef.data
         if fmt == MessageDefinitionFormat.NONE or not text:
             continue
         try:
-            types = (
+            parsed = (
                 get_types_from_msg(text, conn.msgtype)
                 if fmt == MessageDefinitionFormat.MSG
                 else get_types_from_idl(text)
             )
-            # the bag's own definition wins, since it describes the bytes that were written
-            store.register({k: v for k, v in types.items() if k == conn.msgtype or k not in store.fielddefs})
         except Exception:  # a definition rosbags cannot parse: the shipped .msg files still describe it
             continue
-    return store
+        embedded.update(parsed)
+    try:
+        return snake_typestore(embedded)
+    except Exception:  # embedded definitions that contradict each other: fall back to the shipped ones
+        return snake_typestore()
 
 
 def read_bag(path: Path) -> BagData:

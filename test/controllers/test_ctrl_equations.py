@@ -224,7 +224,9 @@ def test_eq5_window_is_cut_at_the_tail() -> None:
     weight = np.array([2.94] * 9 + [5.88])
     # i = 9: j = 9, 10; F_10 is wheel 10, F_11 does not exist (0); G_10 = 5.88 N on link 10
     tau9, tau10 = 1.78 * 0.2, 1.78 * 0.1
-    expected = -tau9 * (-4.0 + 2.94 * math.cos(math.radians(15.0))) - tau10 * (0.0 + 5.88 * math.cos(math.radians(60.0)))
+    expected = -tau9 * (-4.0 + 2.94 * math.cos(math.radians(15.0))) - tau10 * (
+        0.0 + 5.88 * math.cos(math.radians(60.0))
+    )
     assert eq5_sum(9, obs.torque, obs.force, obs.link_pitch, weight, 0, 2) == pytest.approx(expected)
     # n_a = 1 adds j = i - 1
     with_front = eq5_sum(9, obs.torque, obs.force, obs.link_pitch, weight, 1, 2)

@@ -53,7 +53,7 @@ typecheck: setup
 	$(VENV)/bin/mypy
 
 pytest: setup
-	$(PY) -m pytest
+	$(VENV)/bin/pytest
 
 # The README's colcon build, in a scratch workspace: a broken package.xml or setup.py fails here.
 colcon-check: setup

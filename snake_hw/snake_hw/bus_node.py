@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import statistics
 import threading
@@ -243,7 +244,7 @@ class BusNode(Node):
 
     def _statuses(self) -> list[DiagnosticStatus]:
         out = []
-        for s, level, message in self.bus.problems():
+        for s, servo_level, servo_message in self.bus.problems():
             values = {
                 "id": s.id,
                 "valid": s.valid,
@@ -256,8 +257,9 @@ class BusNode(Node):
                 "torque_enabled": s.torque,
                 "missed_cycles": s.misses,
             }
-            if not self.bus.is_open:
-                level, message = 2, f"bus down: {self.bus_problem}"
+            level, message = (
+                (2, f"bus down: {self.bus_problem}") if not self.bus.is_open else (servo_level, servo_message)
+            )
             out.append(
                 DiagnosticStatus(
                     level=LEVELS[level],
@@ -268,7 +270,7 @@ class BusNode(Node):
                 )
             )
         starts = list(self.cycle_starts)
-        periods = [b - a for a, b in zip(starts, starts[1:], strict=False)][-100:]
+        periods = [b - a for a, b in itertools.pairwise(starts)][-100:]
         rate = 1.0 / statistics.fmean(periods) if periods else 0.0
         jitter = statistics.pstdev(periods) if len(periods) > 1 else math.nan
         st = self.bus.stats

@@ -85,7 +85,10 @@ def test_forces_imu_pitches_rate_faults_and_replug(listener, start_node, board, 
         t = time.monotonic()
         inject()
         got = listener.wait_for(
-            lambda: [s for s in _board_status(listener, t) if int(_values(s)[key]) >= before + amount], 3.0
+            lambda t=t, key=key, n=before + amount: [
+                s for s in _board_status(listener, t) if int(_values(s)[key]) >= n
+            ],
+            3.0,
         )
         assert got, f"{key} did not grow after the fault"
         assert got[0].level == b"\x01", got[0].message

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -82,8 +83,6 @@ class SerialLineReader:
                 self.on_state(False, last_problem)
             finally:
                 self.connected = False
-                try:
+                with contextlib.suppress(serial.SerialException, OSError):
                     port.close()
-                except (serial.SerialException, OSError):
-                    pass
             time.sleep(0.01)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -740,10 +741,8 @@ class DynamixelBus:
         for s in self.readable:
             s.valid = False
         if port is not None:
-            try:
+            with contextlib.suppress(SERIAL_ERRORS):
                 port.closePort()
-            except SERIAL_ERRORS:
-                pass
 
     def reopen(self) -> None:
         """Reopen after the USB cable came back: the servos kept power, so restore their modes, goals and torque."""

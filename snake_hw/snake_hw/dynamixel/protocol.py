@@ -74,9 +74,8 @@ def unstuff(region: bytes) -> bytes:
     while i < len(region):
         byte = region[i]
         out.append(byte)
-        if byte == 0xFD and len(out) >= 3 and out[-3:] == b"\xff\xff\xfd" and i + 1 < len(region):
-            if region[i + 1] == 0xFD:
-                i += 1
+        if byte == 0xFD and out[-3:] == b"\xff\xff\xfd" and i + 1 < len(region) and region[i + 1] == 0xFD:
+            i += 1
         i += 1
     return bytes(out)
 

@@ -1,0 +1,1 @@
+"""`snake` subcommands of snake_hw."""

@@ -129,7 +129,9 @@ class ObservationBuilder:
         # a NaN force would poison Eq. 3 and 5; the bridge clamps to [0, 20] N, so treat NaN as no reading
         fresh = np.asarray(c.force[:n], dtype=float)
         keep = np.isfinite(fresh)
-        self._force[:n][keep] = fresh[keep]
+        window = self._force[:n]
+        window[keep] = fresh[keep]
+        window[np.isnan(window)] = 0.0  # a wheel whose first reading is NaN counts as unloaded
         self.contact_stamp = max(self.contact_stamp, c.stamp)
 
     def add_imu(self, i: ImuReading) -> None:

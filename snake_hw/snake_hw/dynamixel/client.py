@@ -741,7 +741,7 @@ class DynamixelBus:
         for s in self.readable:
             s.valid = False
         if port is not None:
-            with contextlib.suppress(SERIAL_ERRORS):
+            with contextlib.suppress(*SERIAL_ERRORS):
                 port.closePort()
 
     def reopen(self) -> None:

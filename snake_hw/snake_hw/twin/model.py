@@ -25,6 +25,7 @@ class ModelOptions:
 
     flat_ground: bool = False  # no bumps and no plate (S1.3 drag experiment, weight check)
     drag_mass: float = 0.0  # kg hanging from the tail over a pulley (S1.3), 0 for none
+    clamp_link: int | None = None  # link welded where it was placed, as on the S1.5 calibration beam
 
 
 def _f(x: float) -> str:
@@ -175,6 +176,11 @@ def build_mjcf(config: SnakeConfig, case: CaseConfig, options: ModelOptions | No
             f'<inertial pos="0 0 0" mass="{_f(options.drag_mass)}" diaginertia="1e-4 1e-4 1e-4"/></body>'
         )
         equality = '<equality><joint joint1="drag_weight" joint2="root_x" polycoef="0 1 0 0 0"/></equality>'
+    if options.clamp_link is not None:
+        # The pose is filled in after placement (Twin), since MuJoCo would otherwise weld at qpos0.
+        equality += (
+            f'<equality><weld name="clamp" body1="link_{options.clamp_link}" relpose="0 0 0 1 0 0 0"/></equality>'
+        )
     return f"""<mujoco model="vertical_bending_snake">
 <compiler angle="radian" autolimits="true"/>
 <option timestep="{_f(sim.timestep)}" gravity="0 0 -9.81" integrator="implicitfast" cone="pyramidal"

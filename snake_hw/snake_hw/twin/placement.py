@@ -66,12 +66,12 @@ def lay_on_terrain(
 
 
 def lay_straight(
-    head_x: float, radius: float, lengths: Sequence[float], lift_angle: float
+    head_x: float, height: float, lengths: Sequence[float], lift_angle: float
 ) -> tuple[FloatArray, FloatArray]:
-    """The straight robot on flat ground with its head wheel at ``head_x`` (S1.3)."""
+    """The straight robot, wheel centres at ``height`` (the radius: on flat ground, S1.3), head wheel at ``head_x``."""
     n = len(lengths)
     points = np.zeros((n + 1, 2))
-    points[:, 1] = radius
+    points[:, 1] = height
     points[1:n, 0] = head_x - np.cumsum(lengths[: n - 1])
     points[0, 0] = head_x
     theta = np.zeros(n - 1)

@@ -35,8 +35,7 @@ class FsrBoard:
         """
         halves = np.repeat(np.maximum(wheel_force, 0.0) / 2.0, 2)
         loaded = halves > 0.0
-        with np.errstate(divide="ignore"):
-            resistance = np.exp((np.log(np.where(loaded, halves, 1.0)) - math.log(G) - self._b) / self._k)
+        resistance = np.exp((np.log(np.where(loaded, halves, 1.0)) - math.log(G) - self._b) / self._k)
         volts = np.where(loaded, self.v_ref * self.r_m / (resistance + self.r_m), 0.0)
         if self.noise > 0.0:
             volts = volts + loaded * self.rng.normal(0.0, self.noise, volts.shape)

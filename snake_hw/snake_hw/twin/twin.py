@@ -90,6 +90,7 @@ class Twin:
         *,
         placement: str = "trackway",
         head_x: float = 0.0,
+        head_z: float | None = None,
         options: ModelOptions | None = None,
     ) -> None:
         try:
@@ -104,6 +105,7 @@ class Twin:
         self.options = options or ModelOptions()
         self.placement = placement
         self.head_x = head_x
+        self.head_z = head_z
         robot = config.robot
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(config, self.case, self.options))
         self.data = mujoco.MjData(self.model)
@@ -126,6 +128,13 @@ class Twin:
         self.yaw_names = tuple(f"yaw_{j}" for j in range(1, n))
         self.motor_names = self.pitch_names + self.yaw_names
         self.motor_ids = tuple(config.motors.pitch_ids) + tuple(config.motors.yaw_ids)
+        n_yaw = len(self.yaw_names)
+        self._yaw_zeros = np.zeros(n_yaw)
+        self._yaw_modes = np.full(n_yaw, MODE_POSITION, dtype=np.uint8)
+        self._yaw_errors = np.zeros(n_yaw, dtype=np.uint8)
+        self._all_valid = np.ones(len(self.motor_names), dtype=bool)
+        self._temperature = np.full(len(self.motor_names), config.sim.servo.temperature)
+        self._voltage = np.full(len(self.motor_names), config.motors.supply_voltage)
         joints = [jid(name) for name in self.pitch_names]
         self._qadr = np.array([m.jnt_qposadr[j] for j in joints])
         self._dadr = np.array([m.jnt_dofadr[j] for j in joints])
@@ -134,6 +143,7 @@ class Twin:
         # joint name -> pitch index 0..9, -1 for the active wheel, -2 for a yaw joint
         self._code = {name: i for i, name in enumerate(self.pitch_names)}
         self._code[ACTIVE_WHEEL] = -1
+        self._codes: dict[tuple[str, ...], NDArray[np.int_]] = {}
         self._code.update({f"yaw_{j}": -2 for j in range(1, n)})
         self._aw_act = n
         self._aw_dof = int(m.jnt_dofadr[jid(ACTIVE_WHEEL)])
@@ -147,6 +157,8 @@ class Twin:
             self._wheel_of_geom[gid(f"wheel_{k + 1}")] = k
         self._plate_geom = gid("plate")
         self._wheel_bodies = self._link_bodies[: robot.n_wheels]
+        self._track_bodies = np.append(self._wheel_bodies, self._aw_body)
+        self._imu_body = int(self._link_bodies[robot.imu.link])
         self.wheel_names = (*robot.wheel_names, ACTIVE_WHEEL)
 
         servo = config.sim.servo
@@ -208,7 +220,8 @@ class Twin:
         r = robot.wheels.radius
         lift = robot.active_wheel.lift_angle
         if self.placement == "straight":
-            points, theta = lay_straight(self.head_x, r, robot.links.length, lift)
+            z = r if self.head_z is None else self.head_z
+            points, theta = lay_straight(self.head_x, z, robot.links.length, lift)
         else:
             p = self.config.sim.placement
             x = p.wheel8_x + float(self.rng.uniform(-p.jitter, p.jitter))
@@ -224,6 +237,15 @@ class Twin:
                 d.qpos[self._root[0]]
             )
         mujoco.mj_forward(self.model, d)
+        if self.options.clamp_link is not None:
+            # weld relpose: the world's pose in the clamped link's frame, so the weld holds it where it is
+            eq = int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY, "clamp"))
+            b = int(self._link_bodies[self.options.clamp_link])
+            rot = d.xmat[b].reshape(3, 3)
+            self.model.eq_data[eq, 3:6] = -rot.T @ d.xpos[b]
+            quat = np.zeros(4)
+            mujoco.mju_negQuat(quat, d.xquat[b])
+            self.model.eq_data[eq, 6:10] = quat
         self.goal_position[:] = theta
         # Joint 10 holds the active wheel lifted; the bending joints start limp (S2.2).
         self.torque_on[-1] = True
@@ -354,12 +376,21 @@ class Twin:
             np.isfinite(goals).all() and ((modes == 0) | (modes == 1) | (modes == 3)).all()
         ):
             command.check()  # names the joint and what was wrong
-        try:
-            codes = np.array([self._code[name] for name in command.name], dtype=int)
-        except KeyError as exc:
-            raise TwinError(
-                f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
-            ) from None
+        codes = self._codes.get(command.name)
+        if codes is None:
+            try:
+                codes = np.array([self._code[name] for name in command.name], dtype=int)
+            except KeyError as exc:
+                raise TwinError(
+                    f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
+                ) from None
+            if len(self._codes) < 64:
+                self._codes[command.name] = codes
+        if codes.min() >= 0 and np.array_equal(modes, self.mode[codes]) and (modes == MODE_POSITION).all():
+            # The controller's usual tick: position goals for pitch joints already in position mode.
+            self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
+            self._apply_ctrl()
+            return
         wheel = codes == -1
         if wheel.any():
             if np.any(modes[wheel] != MODE_VELOCITY):
@@ -480,30 +511,29 @@ class Twin:
     def _sample_motors(self) -> None:
         d = self.data
         n = self._n
-        m = len(self.motor_names)
         servo = self.config.sim.servo
         pos = self._quantise(d.qpos[self._qadr])
         vstep, cstep = servo.velocity_step, servo.current_step
         current = np.round(d.actuator_force[:n] / self.k_tau / cstep) * cstep
         # yaw servos are held straight in position mode: zero angle, speed and current
-        pad = np.zeros(m - n)
+        pad = self._yaw_zeros
         self._last_positions = pos
         self._out.motors.append(
             MotorReadings(
                 stamp=self.time,
                 name=self.motor_names,
                 id=self.motor_ids,
-                valid=np.ones(m, dtype=bool),
+                valid=self._all_valid.copy(),
                 position=np.concatenate((pos, pad)),
                 velocity=np.concatenate((np.round(d.qvel[self._dadr] / vstep) * vstep, pad)),
                 current=np.concatenate((current, pad)),
                 effort=np.concatenate((self.k_tau * current, pad)),
-                operating_mode=np.concatenate((self.mode, np.full(m - n, MODE_POSITION, dtype=np.uint8))),
-                torque_enabled=np.concatenate((self.torque_on, np.ones(m - n, dtype=bool))),
-                hardware_error=np.concatenate((self.hw_error, np.zeros(m - n, dtype=np.uint8))),
-                alert=np.concatenate((self.hw_error != 0, np.zeros(m - n, dtype=bool))),
-                temperature=np.full(m, servo.temperature),
-                voltage=np.full(m, self.config.motors.supply_voltage),
+                operating_mode=np.concatenate((self.mode, self._yaw_modes)),
+                torque_enabled=np.concatenate((self.torque_on, self._all_valid[n:])),
+                hardware_error=np.concatenate((self.hw_error, self._yaw_errors)),
+                alert=np.concatenate((self.hw_error != 0, self._yaw_errors.astype(bool))),
+                temperature=self._temperature.copy(),
+                voltage=self._voltage.copy(),
             )
         )
 
@@ -553,7 +583,8 @@ class Twin:
         )
         self._contact_seq += 1
         imu = self.config.robot.imu
-        phi_link = float(self.link_pitches()[imu.link]) + float(self.rng.normal(0.0, self.config.sim.noise.imu_pitch))
+        xm = self.data.xmat[self._imu_body]
+        phi_link = math.atan2(xm[6], xm[0]) + float(self.rng.normal(0.0, self.config.sim.noise.imu_pitch))
         phi_imu = imu_pitch_from_link(wrap(phi_link), imu.offset)
         self._out.imu.append(ImuReading(stamp=t, orientation=quaternion_from_imu_pitch(phi_imu), pitch=phi_imu))
         theta = self._last_positions if self._last_positions is not None else self._quantise(self.data.qpos[self._qadr])
@@ -563,10 +594,10 @@ class Twin:
 
     def wheel_track(self) -> WheelTrack:
         """Wheel centres now (wheel_1..wheel_10, active_wheel), the stand-in for ArUco tracking (S2.4)."""
-        d = self.data
-        bodies = np.append(self._link_bodies[: self.config.robot.n_wheels], self._aw_body)
-        xyz = d.xpos[bodies]
-        return WheelTrack(stamp=self.time, name=self.wheel_names, x=xyz[:, 0].copy(), z=xyz[:, 2].copy())
+        xpos = self.data.xpos
+        return WheelTrack(
+            stamp=self.time, name=self.wheel_names, x=xpos[self._track_bodies, 0], z=xpos[self._track_bodies, 2]
+        )
 
     def _sample_track(self) -> None:
         self._out.tracks.append(self.wheel_track())

@@ -1,0 +1,248 @@
+"""The mock hardware node: the MuJoCo twin behind the bus node's and bridge's topics, in real time or lockstep."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from snake_core.config import ConfigError, SnakeConfig, load_config
+from snake_hw import msgconv, topics
+from snake_hw.twin import Twin, TwinError
+from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
+from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+
+SRV_SETTLE = "/twin/settle"
+# Stamps go through integer nanoseconds; a command "at t" may come back a nanosecond early.
+STAMP_SLACK = 1e-6
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class MockHardware:
+    """Owns the twin and the time loop; the ROS wiring only (all behaviour lives in snake_hw.twin)."""
+
+    def __init__(self, node: Node, config: SnakeConfig, twin: Twin, *, lockstep: bool, rtf: float) -> None:
+        self.node = node
+        self.config = config
+        self.twin = twin
+        self.lockstep = lockstep
+        self.rtf = rtf
+        self.period = 1.0 / config.controllers.rate
+        self.status_stamp = -math.inf
+        self.status_state = ControllerStatus.STATE_WAITING
+        self.command_stamp = -math.inf
+        self.lockstep_timeouts = 0
+        self.bad_commands = 0
+        self.next_diagnostics = 0.0
+        self.wall_start = time.monotonic()
+        self.sim_start = twin.time
+        n = node
+        self.pub_motor = n.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
+        self.pub_contact = n.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
+        self.pub_imu = n.create_publisher(Imu, topics.IMU, topics.DATA_QOS)
+        self.pub_pitch = n.create_publisher(LinkPitches, topics.LINK_PITCHES, topics.DATA_QOS)
+        self.pub_track = n.create_publisher(WheelTracking, topics.WHEEL_TRACKING, topics.DATA_QOS)
+        self.pub_diag = n.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
+        self.pub_clock = n.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
+        n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.DATA_QOS)
+        n.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.on_status, topics.DATA_QOS)
+        n.create_service(SetTorque, topics.SRV_SET_TORQUE, self.on_set_torque)
+        n.create_service(RebootMotors, topics.SRV_REBOOT, self.on_reboot)
+        n.create_service(SetOperatingMode, topics.SRV_SET_MODE, self.on_set_mode)
+        n.create_service(Trigger, SRV_SETTLE, self.on_settle)
+
+    # ----- callbacks ---------------------------------------------------------------------------------
+
+    def on_command(self, msg: MotorCommand) -> None:
+        try:
+            self.twin.write(msgconv.command_from_msg(msg))
+        except (ValueError, TwinError) as exc:
+            # Like the bus node: refuse the whole command, keep the last goals, say what was wrong.
+            self.bad_commands += 1
+            self.node.get_logger().error(f"rejected /motor_commands: {exc}")
+        self.command_stamp = max(self.command_stamp, msgconv.from_time(msg.header.stamp))
+
+    def on_status(self, msg: ControllerStatus) -> None:
+        self.status_stamp = max(self.status_stamp, msgconv.from_time(msg.header.stamp))
+        self.status_state = msg.state
+
+    def on_set_torque(self, req: Any, res: Any) -> Any:
+        try:
+            res.success, res.message = self.twin.set_torque(tuple(req.name), bool(req.enable))
+        except TwinError as exc:
+            res.success, res.message = False, str(exc)
+        return res
+
+    def on_reboot(self, req: Any, res: Any) -> Any:
+        try:
+            res.rebooted = self.twin.reboot(tuple(req.name))
+            res.success, res.message = True, ""
+        except TwinError as exc:
+            res.success, res.message = False, str(exc)
+        return res
+
+    def on_set_mode(self, req: Any, res: Any) -> Any:
+        try:
+            self.twin.set_mode(tuple(req.name), int(req.mode))
+            res.success, res.message = True, ""
+        except TwinError as exc:
+            res.success, res.message = False, str(exc)
+        return res
+
+    def on_settle(self, req: Any, res: Any) -> Any:
+        """Re-run the start sequence of S2.2-S2.3 from the placement; the message is the initial shape (JSON)."""
+        self.twin.reset()
+        shape = self.twin.start()
+        self.twin.read()  # the settling is before the trial: not published
+        res.success = True
+        res.message = json.dumps({"initial_shape": [float(v) for v in shape], "time": self.twin.time})
+        return res
+
+    # ----- time --------------------------------------------------------------------------------------
+
+    def publish_due(self) -> None:
+        self.pub_clock.publish(Clock(clock=msgconv.to_time(self.twin.time)))
+        r = self.twin.read()
+        for m in r.motors:
+            self.pub_motor.publish(msgconv.motor_states_to_msg(m))
+        for c in r.contacts:
+            self.pub_contact.publish(msgconv.contact_to_msg(c))
+        for i in r.imu:
+            self.pub_imu.publish(msgconv.imu_to_msg(i))
+        for p in r.link_pitches:
+            self.pub_pitch.publish(msgconv.link_pitches_to_msg(p))
+        for w in r.tracks:
+            self.pub_track.publish(msgconv.tracking_to_msg(w))
+        if self.twin.time >= self.next_diagnostics:
+            self.next_diagnostics = self.twin.time + 1.0
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        twin = self.twin
+        wall = time.monotonic() - self.wall_start
+        rtf = (twin.time - self.sim_start) / wall if wall > 0 else 0.0
+        values = {
+            "time": f"{twin.time:.3f}",
+            "real_time_factor": f"{rtf:.2f}",
+            "lockstep": str(self.lockstep).lower(),
+            "lockstep_timeouts": str(self.lockstep_timeouts),
+            "stalls": str(twin.stalls),
+            "rejected_commands": str(self.bad_commands),
+            "case": twin.case_name,
+            "seed": str(twin.seed),
+        }
+        statuses = [
+            DiagnosticStatus(
+                level=DiagnosticStatus.WARN if self.lockstep_timeouts else DiagnosticStatus.OK,
+                name="mock_hardware: twin",
+                message="lockstep timeouts" if self.lockstep_timeouts else "running",
+                hardware_id="mujoco",
+                values=[KeyValue(key=k, value=v) for k, v in values.items()],
+            )
+        ]
+        for i, name in enumerate(twin.pitch_names):
+            err = int(twin.hw_error[i])
+            statuses.append(
+                DiagnosticStatus(
+                    level=DiagnosticStatus.ERROR if err else DiagnosticStatus.OK,
+                    name=f"mock_hardware: {name}",
+                    message="hardware error: overload (addr 70 = 0x20)" if err else "ok",
+                    hardware_id=f"dynamixel id {self.config.motors.pitch_ids[i]}",
+                    values=[
+                        KeyValue(key="torque_enabled", value=str(bool(twin.torque_on[i])).lower()),
+                        KeyValue(key="operating_mode", value=str(int(twin.mode[i]))),
+                    ],
+                )
+            )
+        self.pub_diag.publish(DiagnosticArray(header=msgconv.header(twin.time), status=statuses))
+
+    def controller_caught_up(self) -> bool:
+        t = self.twin.time - STAMP_SLACK
+        if self.status_stamp < t:
+            return False
+        return self.status_state != ControllerStatus.STATE_RUNNING or self.command_stamp >= t
+
+    def run(self, executor: SingleThreadedExecutor, duration: float) -> None:
+        end = self.twin.time + duration if duration > 0 else math.inf
+        first = True
+        self.publish_due()
+        while rclpy.ok(context=self.node.context) and self.twin.time < end - 1e-9:
+            if self.lockstep:
+                timeout = self.config.sim.startup_timeout if first else self.config.sim.lockstep_timeout
+                deadline = time.monotonic() + timeout
+                while not self.controller_caught_up():
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        self.lockstep_timeouts += 1
+                        break
+                    executor.spin_once(timeout_sec=min(left, 0.05))
+                first = False
+            else:
+                target = self.wall_start + (self.twin.time - self.sim_start) / self.rtf
+                while True:
+                    executor.spin_once(timeout_sec=0.0)
+                    left = target - time.monotonic()
+                    if left <= 0:
+                        break
+                    executor.spin_once(timeout_sec=min(left, 0.01))
+            self.twin.step(self.period)
+            self.publish_due()
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    try:
+        node = Node("mock_hardware")
+        case = node.declare_parameter("case", "i").value
+        seed = int(node.declare_parameter("seed", -1).value)
+        config_dir = str(node.declare_parameter("config_dir", "").value)
+        lockstep = bool(node.declare_parameter("lockstep", False).value)
+        rtf = float(node.declare_parameter("real_time_factor", 1.0).value)
+        auto_start = bool(node.declare_parameter("auto_start", True).value)
+        duration = float(node.declare_parameter("duration", 0.0).value)
+        try:
+            config = load_config(Path(config_dir) if config_dir else None)
+        except ConfigError as exc:
+            node.get_logger().fatal(str(exc))
+            return 2
+        if not (rtf > 0 and math.isfinite(rtf)):
+            node.get_logger().fatal(f"real_time_factor {rtf} is not a positive number")
+            return 2
+        try:
+            twin = Twin(config, str(case), None if seed < 0 else seed)
+        except TwinError as exc:
+            node.get_logger().fatal(str(exc))
+            return 2
+        if auto_start:
+            shape = twin.start()
+            twin.read()
+            node.get_logger().info(
+                f"case {case}: settled and torque on at t = {twin.time:.2f} s; initial shape (rad) "
+                + json.dumps([round(float(v), 4) for v in shape])
+            )
+        hw = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        with contextlib.suppress(KeyboardInterrupt):
+            hw.run(executor, duration)
+        node.destroy_node()
+        return 0
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

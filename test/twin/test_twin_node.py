@@ -1,0 +1,162 @@
+"""The mock hardware node over real rclpy and Fast DDS: topics, types, rates, /clock, services, lockstep."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from snake_core.config import load_config
+from snake_hw import msgconv, topics
+from snake_hw.mock_hardware_node import SRV_SETTLE, MockHardware
+from snake_hw.twin import Twin
+from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
+from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+
+pytestmark = pytest.mark.ros
+
+SIM_SECONDS = 3.0
+
+
+class TinyController:
+    """Acts as the controller node does in lockstep: on each /clock tick, command first, status second."""
+
+    def __init__(self, node: Node, goal: float) -> None:
+        self.node = node
+        self.goal = goal
+        self.received: dict[str, list[Any]] = defaultdict(list)
+        self.cmd_pub = node.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
+        self.status_pub = node.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, topics.DATA_QOS)
+        node.create_subscription(
+            Clock, topics.CLOCK, self.on_clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        for topic, kind in [
+            (topics.MOTOR_STATES, MotorStates),
+            (topics.CONTACT_FORCES, ContactForces),
+            (topics.IMU, Imu),
+            (topics.LINK_PITCHES, LinkPitches),
+            (topics.WHEEL_TRACKING, WheelTracking),
+            (topics.DIAGNOSTICS, DiagnosticArray),
+        ]:
+            node.create_subscription(kind, topic, lambda m, t=topic: self.received[t].append(m), topics.DATA_QOS)
+
+    def on_clock(self, msg: Clock) -> None:
+        self.received[topics.CLOCK].append(msg)
+        stamp = msgconv.from_time(msg.clock)
+        self.cmd_pub.publish(
+            MotorCommand(
+                header=msgconv.header(stamp), name=["pitch_1"], mode=[MotorCommand.MODE_POSITION], goal=[self.goal]
+            )
+        )
+        self.status_pub.publish(
+            ControllerStatus(header=msgconv.header(stamp), controller="tiny", state=ControllerStatus.STATE_RUNNING)
+        )
+
+
+def call(executor: SingleThreadedExecutor, client: Any, request: Any) -> Any:
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(request)
+    deadline = time.monotonic() + 10.0
+    while not future.done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    assert future.done(), "service did not answer"
+    return future.result()
+
+
+def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
+    config = load_config()
+    twin = Twin(config, "i", seed=3)
+    shape = twin.start()
+    twin.read()
+    mock_node = Node("mock_hardware", context=ros_context)
+    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0)
+    mock_exec = SingleThreadedExecutor(context=ros_context)
+    mock_exec.add_node(mock_node)
+    test_node = Node("tiny_controller", context=ros_context)
+    goal = float(shape[0] + 0.3)
+    ctrl = TinyController(test_node, goal)
+    test_exec = SingleThreadedExecutor(context=ros_context)
+    test_exec.add_node(test_node)
+    t_start = twin.time
+
+    runner = threading.Thread(target=hw.run, args=(mock_exec, SIM_SECONDS), daemon=True)
+    runner.start()
+    deadline = time.monotonic() + 60.0
+    while runner.is_alive() and time.monotonic() < deadline:
+        test_exec.spin_once(timeout_sec=0.02)
+    runner.join(timeout=5.0)
+    assert not runner.is_alive(), "lockstep did not finish in 60 s of wall time"
+    for _ in range(20):  # drain what is still in flight
+        test_exec.spin_once(timeout_sec=0.02)
+
+    # lockstep: every period waited for the tiny controller, none timed out
+    assert hw.lockstep_timeouts == 0
+    assert twin.time == pytest.approx(t_start + SIM_SECONDS, abs=1e-6)
+    clocks = np.array([msgconv.from_time(c.clock) for c in ctrl.received[topics.CLOCK]])
+    assert np.all(np.diff(clocks) > 0)
+    assert np.median(np.diff(clocks)) == pytest.approx(1.0 / config.controllers.rate, abs=1e-6)
+
+    # rates on simulated time, counted from the stamps
+    def rate(topic: str) -> float:
+        stamps = [msgconv.from_time(m.header.stamp) for m in ctrl.received[topic]]
+        return (len(stamps) - 1) / (stamps[-1] - stamps[0])
+
+    assert rate(topics.MOTOR_STATES) == pytest.approx(config.motors.rate, rel=0.05)
+    for topic in (topics.CONTACT_FORCES, topics.IMU, topics.LINK_PITCHES):
+        assert rate(topic) == pytest.approx(config.sensors.rate, rel=0.05)
+    assert rate(topics.WHEEL_TRACKING) == pytest.approx(config.sim.tracking_rate, rel=0.05)
+    assert 2 <= len(ctrl.received[topics.DIAGNOSTICS]) <= 5
+
+    states = ctrl.received[topics.MOTOR_STATES][-1]
+    assert list(states.name) == [f"pitch_{j}" for j in range(1, 11)] + [f"yaw_{j}" for j in range(1, 10)]
+    # the commands reached the servo: pitch_1 went to its goal (within the servo's compliance)
+    assert states.position[0] == pytest.approx(goal, abs=0.05)
+    contact = ctrl.received[topics.CONTACT_FORCES][-1]
+    assert len(contact.force) == 10 and len(contact.voltage_left) == 10
+    track = ctrl.received[topics.WHEEL_TRACKING][-1]
+    assert list(track.name) == [f"wheel_{k}" for k in range(1, 11)] + ["active_wheel"]
+    assert len(ctrl.received[topics.LINK_PITCHES][-1].pitch) == 11
+
+    # services, answered while the node spins (non-lockstep now: run it for a moment in real time x10)
+    hw.lockstep = False
+    hw.rtf = 10.0
+    hw.wall_start, hw.sim_start = time.monotonic(), twin.time
+    runner = threading.Thread(target=hw.run, args=(mock_exec, 2.0), daemon=True)
+    runner.start()
+    set_torque = test_node.create_client(SetTorque, topics.SRV_SET_TORQUE)
+    res = call(test_exec, set_torque, SetTorque.Request(name=["pitch_2"], enable=False))
+    assert res.success and not twin.torque_on[1]
+    set_mode = test_node.create_client(SetOperatingMode, topics.SRV_SET_MODE)
+    request = SetOperatingMode.Request(name=["pitch_3"], mode=SetOperatingMode.Request.MODE_CURRENT)
+    assert call(test_exec, set_mode, request).success
+    assert twin.mode[2] == SetOperatingMode.Request.MODE_CURRENT
+    bad = call(test_exec, set_torque, SetTorque.Request(name=["pitch_12"], enable=True))
+    assert not bad.success and "pitch_12" in bad.message
+    reboot = test_node.create_client(RebootMotors, topics.SRV_REBOOT)
+    res = call(test_exec, reboot, RebootMotors.Request(name=[]))
+    assert res.success and list(res.rebooted) == []
+    settle = test_node.create_client(Trigger, SRV_SETTLE)
+    res = call(test_exec, settle, Trigger.Request())
+    assert res.success and len(json.loads(res.message)["initial_shape"]) == 10
+    wall0, sim0 = time.monotonic(), twin.time
+    runner.join(timeout=10.0)
+    assert not runner.is_alive()
+    # the start sequence re-ran: servos back in position mode, torque on, shape recorded
+    assert twin.torque_on.all() and (twin.mode == SetOperatingMode.Request.MODE_POSITION).all()
+    assert twin.initial_shape is not None
+    # real time x10: the sim ran no faster than asked
+    assert (twin.time - sim0) <= 10.0 * (time.monotonic() - wall0) + 0.5
+    test_node.destroy_node()
+    mock_node.destroy_node()

@@ -332,14 +332,14 @@ class Twin:
 
     def _check_overload(self, elapsed: float) -> None:
         """A servo whose output stays at its limit for overload_time shuts down (Hardware Error bit 5)."""
-        saturated = np.abs(self.data.actuator_force[: self._n]) >= self._overload_torque
+        force = self.data.actuator_force[: self._n]
         if self.ki > 0:
             err = self.goal_position - self.data.qpos[self._qadr]
             self._integral = np.where(self._pos, self._integral + self.ki * err * elapsed, 0.0)
             self._apply_ctrl()
-        if not (saturated.any() or self._overload_pending):
+        if not self._overload_pending and max(force.max(), -force.min()) < self._overload_torque:
             return
-        saturated &= self._live
+        saturated = (np.abs(force) >= self._overload_torque) & self._live
         self._overload = np.where(saturated, self._overload + elapsed, np.maximum(self._overload - elapsed, 0.0))
         self._overload_pending = bool(self._overload.any())
         tripped = np.flatnonzero(self._overload >= self.config.sim.servo.overload_time)
@@ -372,6 +372,19 @@ class Twin:
         """Apply goals (rad, A or rad/s by mode); a mode change switches the servo. Bad input raises, changes nothing."""
         goals = np.asarray(command.goal, dtype=float)
         modes = np.asarray(command.mode, dtype=np.uint8)
+        codes = self._codes.get(command.name)
+        if (
+            codes is not None
+            and goals.size == codes.size == modes.size
+            and codes.size > 0  # only pitch-only name sets are cached
+            and (modes == MODE_POSITION).all()
+            and np.isfinite(goals).all()
+            and (self.mode[codes] == MODE_POSITION).all()
+        ):
+            # The controller's usual tick: position goals for pitch joints already in position mode.
+            self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
+            self._apply_ctrl()
+            return
         if not (len(command.name) == modes.size == goals.size) or not (
             np.isfinite(goals).all() and ((modes == 0) | (modes == 1) | (modes == 3)).all()
         ):
@@ -384,13 +397,8 @@ class Twin:
                 raise TwinError(
                     f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
                 ) from None
-            if len(self._codes) < 64:
-                self._codes[command.name] = codes
-        if codes.min() >= 0 and np.array_equal(modes, self.mode[codes]) and (modes == MODE_POSITION).all():
-            # The controller's usual tick: position goals for pitch joints already in position mode.
-            self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
-            self._apply_ctrl()
-            return
+            if len(self._codes) < 64 and codes.size and codes.min() >= 0:
+                self._codes[command.name] = codes  # only pitch-only name sets take the fast path
         wheel = codes == -1
         if wheel.any():
             if np.any(modes[wheel] != MODE_VELOCITY):

@@ -42,7 +42,7 @@ $(STAMPS)/msgs: $(STAMPS)/cmake-fixed $(MSG_SOURCES)
 	@touch $@
 
 $(STAMPS)/packages: $(STAMPS)/msgs $(PKG_SOURCES) $(wildcard config/*.yaml)
-	$(VENV)/bin/pip install --quiet --no-deps --no-build-isolation --use-pep517 $(foreach p,$(PACKAGES),-e ./$(p))
+	$(VENV)/bin/pip install --quiet --no-deps --no-build-isolation --use-pep517 --config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
 	@touch $@
 
 lint: setup

@@ -58,23 +58,28 @@ def write_pictures(trial_dir: Path, config: SnakeConfig, gif: bool = True) -> li
         ax.fill_between(tx[keep], tz[keep], -0.05, color="#a0785a", alpha=0.8, lw=0)  # type: ignore[attr-defined]
         ax.axvline(terrain.finish_x, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
         ax.set_xlim(x_lo, x_hi)  # type: ignore[attr-defined]
-        ax.set_ylim(-0.05, max(0.35, float(np.nanmax(z)) + 0.1))  # type: ignore[attr-defined]
+        ax.set_ylim(-0.02, max(0.25, float(np.nanmax(z)) + 0.08))  # type: ignore[attr-defined]
         ax.set_aspect("equal")  # type: ignore[attr-defined]
         ax.set_xlabel("x (m)")  # type: ignore[attr-defined]
         ax.set_ylabel("z (m)")  # type: ignore[attr-defined]
 
     title = f"{result.controller}, case {result.case}: {result.outcome} ({result.reason})" if result else trial_dir.name
-    fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
-    draw_terrain(ax)
     picks = np.unique(np.linspace(0, t.size - 1, SNAPSHOTS).round().astype(int))
-    colours = cm.viridis(np.linspace(0, 1, picks.size))
-    for colour, i in zip(colours, picks, strict=True):
-        ax.plot(x[i], z[i], "-", color=colour, lw=2, label=f"{t[i] - t[0]:.0f} s")
+    # one row per moment, like the paper's Fig. 4 sequence: overlaid outlines would hide each other
+    fig, axes = plt.subplots(picks.size, 1, figsize=(9, 1.25 * picks.size + 0.6), dpi=100, sharex=True)
+    colours = cm.viridis(np.linspace(0, 0.9, picks.size))
+    for ax, colour, i in zip(np.atleast_1d(axes), colours, picks, strict=True):
+        draw_terrain(ax)
+        ax.plot(x[i], z[i], "-", color=colour, lw=2.5)
         for xc, zc in zip(x[i], z[i], strict=True):
             if math.isfinite(xc):
-                ax.add_patch(Circle((xc, zc), radius, fill=False, color=colour, lw=0.6))
-    ax.legend(loc="upper right", fontsize=7, ncol=min(picks.size, 8), frameon=False)
-    ax.set_title(title, fontsize=9)
+                ax.add_patch(Circle((xc, zc), radius, fill=False, color=colour, lw=0.8))
+        ax.text(0.005, 0.78, f"t = {t[i] - t[0]:.0f} s", transform=ax.transAxes, fontsize=8)
+        ax.set_ylabel("z (m)", fontsize=7)
+        ax.tick_params(labelsize=7)
+        if ax is not np.atleast_1d(axes)[-1]:
+            ax.set_xlabel("")
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     png = trial_dir / "trial.png"
     fig.savefig(png)

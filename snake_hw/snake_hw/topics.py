@@ -20,6 +20,11 @@ SRV_SET_TORQUE = "/motors/set_torque"
 SRV_REBOOT = "/motors/reboot"
 SRV_SET_MODE = "/motors/set_mode"
 SRV_TRIGGER_PROPAGATION = "/climb/trigger_propagation"
+SRV_TWIN_SETTLE = "/twin/settle"
+SRV_CONTROLLER_START = "/controller/start"
+SRV_CONTROLLER_STOP = "/controller/stop"
+SRV_RECORDER_STOP = "/recorder/stop"
+SRV_TRIAL_ABORT = "/trial/abort"
 
 # Every data topic is reliable with a deep queue: the recorder must lose nothing at 100 Hz even when
 # it falls behind for a second, and a late command is better than a silently dropped one.

@@ -18,7 +18,7 @@ from snake_bringup.recording.bagwriter import BagOptions, BagWriter, BagWriterEr
 from snake_bringup.recording.cdr import CdrTrimmer
 from snake_bringup.recording.msgdefs import MessageDefinitions
 from snake_bringup.recording.qos import QosProfile, load_profiles
-from snake_bringup.recording.repair import repair, scan
+from snake_bringup.recording.repair import RepairError, repair, scan
 from snake_msgs.msg import MotorCommand, MotorStates
 
 TRIAL = {
@@ -243,3 +243,24 @@ def test_every_chunk_is_zstd_with_a_crc(tmp_path: Path) -> None:
 
         chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
     assert chunks and all(c.uncompressed_crc != 0 and c.compression == "zstd" for c in chunks)
+
+
+def test_repair_of_a_bag_killed_before_its_first_chunk(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    w = BagWriter(bag, TRIAL, BagOptions(trim_cdr=True, chunk_period=60.0))
+    w.add_topic("/imu", "sensor_msgs/msg/Imu")
+    w.write("/imu", serialize_message(imu(0)), 0)  # still in the open chunk when the process dies
+    w._file.close()
+    report = repair(bag)
+    assert report.message_count == 0 and report.rewrote_mcap
+    with AnyReader([bag]) as reader:
+        assert list(reader.messages()) == []
+    assert dict(read_info(bag).custom_data) == TRIAL
+
+
+def test_repair_refuses_what_is_not_an_mcap(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(RepairError, match="not an MCAP file"):
+        repair(bag)

@@ -32,6 +32,7 @@ class ReadBack:
     counts: dict[int, int] = field(default_factory=dict)
     start_ns: int = 0
     end_ns: int = 0
+    records: int = 0
 
     @property
     def message_count(self) -> int:
@@ -46,6 +47,7 @@ def _records(path: Path, result: ReadBack) -> Iterator[Schema | Channel | Metada
         reader = StreamReader(f, validate_crcs=True)
         try:
             for record in reader.records:
+                result.records += 1
                 if isinstance(record, Schema):
                     result.schemas[record.id] = record
                     yield record
@@ -186,8 +188,8 @@ def repair(bag_dir: Path | str, rewrite: bool = True) -> RepairReport:
         raise RepairError(f"{bag_dir} is not a bag directory")
     mcap_path = find_mcap(bag_dir)
     read = scan(mcap_path)
-    if not read.channels and read.error:
-        raise RepairError(f"{mcap_path}: nothing reads back ({read.error})")
+    if read.records == 0:
+        raise RepairError(f"{mcap_path}: not an MCAP file, nothing reads back ({read.error})")
     custom: dict[str, str] = {}
     distro = "jazzy"
     try:

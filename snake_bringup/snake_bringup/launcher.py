@@ -124,6 +124,8 @@ class TrialPlan:
                         "case": self.case,
                         "seed": self.seed,
                         "lockstep": not self.real_time,
+                        # the supervisor runs the start sequence through /twin/settle, inside the trial
+                        "auto_start": start != "settle",
                     },
                 )
             )

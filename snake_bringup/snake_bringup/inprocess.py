@@ -29,7 +29,7 @@ from snake_hw.twin.twin import Twin
 from snake_msgs.msg import ControllerStatus, TerrainProfile, TrialStatus
 
 # The QoS every publisher of the trial graph offers (snake_hw.topics.DATA_QOS), as recorded in bags.
-DATA_QOS = QosProfile(history="keep_last", depth=200, reliability="reliable", durability="volatile")
+DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
 LATCHED_QOS = QosProfile(history="keep_last", depth=1, reliability="reliable", durability="transient_local")
 
 TOPIC_TYPES = {

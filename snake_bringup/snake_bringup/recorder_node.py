@@ -16,7 +16,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -293,7 +294,9 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = RecorderNode()
-        executor = SingleThreadedExecutor()
+        # The C++ events executor: callbacks at a fraction of the Python executor's overhead, so the
+        # recorder keeps up with a twin running many times faster than real time.
+        executor = EventsExecutor()
         executor.add_node(node)
         while rclpy.ok() and not requests and not (node.finished and node.exit_on_stop):
             executor.spin_once(timeout_sec=0.1)

@@ -38,6 +38,8 @@ from snake_msgs.srv import SetTorque
 
 # How long the end sequence may wait for each service before giving up on it.
 END_SERVICE_TIMEOUT = 3.0  # s, wall clock
+# How long the supervisor keeps asking a controller that is not ready yet to start.
+START_RETRY = 5.0  # s, wall clock
 
 
 class Stage(Enum):
@@ -70,6 +72,7 @@ class SupervisorNode(Node):
         self.declare_parameter("config_dir", "")
         self.declare_parameter("start", "settle")  # settle (twin placement), climb (S2.2), none
         self.declare_parameter("max_duration", 0.0)  # s; 0 keeps trial.max_duration from config
+        self.declare_parameter("record", True)  # wait until the recorder records every trial topic
         p = self.get_parameter
         self.controller = str(p("controller").value)
         self.case = str(p("case").value)
@@ -78,6 +81,7 @@ class SupervisorNode(Node):
         self.seed = int(p("seed").value)
         self.hardware = str(p("hardware").value)
         self.start_mode = str(p("start").value)
+        self.record = bool(p("record").value)
         if self.start_mode not in ("settle", "climb", "none"):
             raise ValueError(f"parameter start: {self.start_mode!r} is not one of settle, climb, none")
         config_dir = str(p("config_dir").value)
@@ -111,29 +115,35 @@ class SupervisorNode(Node):
         self._torque_state: np.ndarray | None = None
         self._pending: set[str] = set()
         self._end_deadline = float("inf")
+        self._start_at: float | None = None  # sim time the settled twin resumes at
+        self._start_tries_until: float | None = None
+        self._recorder_ready = not self.record
+        self._recorder_asked = 0.0
 
-        q = topics.DATA_QOS
+        q = topics.SUB_QOS
         self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on("motor"), q)
         self.create_subscription(ContactForces, topics.CONTACT_FORCES, self._on("contact"), q)
         self.create_subscription(LinkPitches, topics.LINK_PITCHES, self._on("pitches"), q)
         self.create_subscription(WheelTracking, topics.WHEEL_TRACKING, self._on("tracking"), q)
         self.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on("status"), q)
-        self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, q)
+        self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, topics.DATA_QOS)
         self.pub_terrain = self.create_publisher(TerrainProfile, topics.TERRAIN, topics.LATCHED_QOS)
         from snake_msgs.msg import MotorCommand
 
-        self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, q)
+        self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
         self.cli_start = self.create_client(Trigger, "/controller/start")
         self.cli_stop = self.create_client(Trigger, "/controller/stop")
         self.cli_settle = self.create_client(Trigger, "/twin/settle")
         self.cli_recorder_stop = self.create_client(Trigger, "/recorder/stop")
+        self.cli_recorder_status = self.create_client(Trigger, "/recorder/status")
         self.cli_torque = self.create_client(SetTorque, topics.SRV_SET_TORQUE)
         self.create_service(Trigger, topics.SRV_TRIGGER_PROPAGATION, self._on_trigger)
         self.create_service(Trigger, "/trial/abort", self._on_abort)
         self._publish_terrain()
         self.create_timer(1.0 / trial.status_rate, self._tick)
-        # the wall-clock watchdog still runs when simulated time stops (a dead twin stops /clock)
-        self.create_timer(0.5, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Wall-clock work: waiting for the graph (the twin holds time still until it is settled) and
+        # the watchdog, which must run when simulated time stops (a dead twin stops /clock).
+        self.create_timer(0.1, self._wall_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"trial {self.trial_id}: {self.controller} on case {self.case} ({self.hardware}), start by {self.start_mode}"
         )
@@ -172,19 +182,62 @@ class SupervisorNode(Node):
     def _tick(self) -> None:
         t = self.now()
         try:
-            if self.stage is Stage.WAITING:
-                self._wait_for_graph()
-            elif self.stage is Stage.SETUP and self.climb is not None:
+            if self.stage is Stage.SETUP and self.climb is not None:
                 self._climb_tick(t)
+            elif self.stage is Stage.SETUP and self._start_at is not None and t >= self._start_at - 1e-6:
+                self._start_at = None
+                self._start_controller()
             elif self.stage is Stage.RUNNING:
                 self._run_tick(t)
         except ClimbError as exc:
             self.request_abort(str(exc))
         self._publish_status(t)
 
+    def _wall_tick(self) -> None:
+        if self.stage is Stage.WAITING:
+            self._wait_for_graph()
+            self._publish_status(self.now())
+        self._watchdog()
+
+    def _expected_topics(self) -> list[str]:
+        names = [topics.MOTOR_STATES, topics.MOTOR_COMMANDS, topics.CONTACT_FORCES, topics.IMU, topics.LINK_PITCHES]
+        names += [topics.CONTROLLER_STATUS, topics.TRIAL_STATUS, topics.TERRAIN]
+        if self.hardware == "sim":
+            names.append(topics.WHEEL_TRACKING)
+        return names
+
+    def _ask_recorder(self) -> None:
+        """Poll /recorder/status until the bag records every topic of the trial."""
+        if self._recorder_ready or "recorder" in self._pending or time.monotonic() - self._recorder_asked < 0.3:
+            return
+        if not self.cli_recorder_status.service_is_ready():
+            return
+        self._recorder_asked = time.monotonic()
+
+        def answer(response: Any) -> None:
+            try:
+                recorded = set(json.loads(response.message).get("topics", {}))
+            except (ValueError, AttributeError):
+                return
+            missing = [n for n in self._expected_topics() if n not in recorded]
+            self._recorder_ready = not missing
+            if missing:
+                self.message = f"waiting for the recorder to record {', '.join(missing)}"
+
+        self._call(self.cli_recorder_status, Trigger.Request(), answer, "recorder", optional=True)
+
     def _wait_for_graph(self) -> None:
-        if self.motor is None or self.status is None or not self.cli_start.service_is_ready():
-            self.message = "waiting for motor states and the controller node"
+        if not self.cli_start.service_is_ready():
+            self.message = "waiting for the controller node"
+            return
+        # the twin holds time still, publishing nothing, until /twin/settle; the robot publishes at once
+        if self.start_mode != "settle" and self.motor is None:
+            self.message = "waiting for motor states"
+            return
+        self._ask_recorder()
+        if not self._recorder_ready:
+            if not self.cli_recorder_status.service_is_ready():
+                self.message = "waiting for the recorder"
             return
         self.stage = Stage.SETUP
         if self.start_mode == "settle":
@@ -229,9 +282,13 @@ class SupervisorNode(Node):
             self.request_abort(f"setup failed: {response.message}")
             return
         if response is not None and response.message:
-            self.message = response.message
             with contextlib.suppress(ValueError, AttributeError):
-                self.initial_shape = json.loads(response.message).get("initial_shape")
+                answer = json.loads(response.message)
+                self.initial_shape = answer.get("initial_shape")
+                # start once this node's clock has caught up with the settled twin
+                self._start_at = float(answer.get("time", 0.0))
+                self.message = "settled; starting the controller"
+                return
         self._start_controller()
 
     def _start_controller(self) -> None:
@@ -240,7 +297,16 @@ class SupervisorNode(Node):
 
     def _after_start(self, response: Any) -> None:
         if response is None or not response.success:
-            self.request_abort(f"controller did not start: {getattr(response, 'message', 'no answer')}")
+            why = getattr(response, "message", "no answer")
+            if self._start_tries_until is None:
+                self._start_tries_until = time.monotonic() + START_RETRY
+            if time.monotonic() < self._start_tries_until:
+                # right after settling the controller may not have every sensor yet: ask again next tick
+                self.stage = Stage.SETUP
+                self._start_at = self.now()
+                self.message = f"controller not ready ({why}); retrying"
+                return
+            self.request_abort(f"controller did not start: {why}")
             return
         wheel_x = np.array(self.tracking.x[:10], dtype=float) if self.tracking is not None else None
         self.rules.start(self.now(), wheel_x)

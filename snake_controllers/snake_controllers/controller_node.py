@@ -52,10 +52,10 @@ class ControllerNode(Node):
         self._prev_t: float | None = None
         self._t0 = 0.0
 
-        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_motors, topics.DATA_QOS)
-        self.create_subscription(ContactForces, topics.CONTACT_FORCES, self._on_contact, topics.DATA_QOS)
-        self.create_subscription(Imu, topics.IMU, self._on_imu, topics.DATA_QOS)
-        self.create_subscription(LinkPitches, topics.LINK_PITCHES, self._on_pitches, topics.DATA_QOS)
+        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_motors, topics.SUB_QOS)
+        self.create_subscription(ContactForces, topics.CONTACT_FORCES, self._on_contact, topics.SUB_QOS)
+        self.create_subscription(Imu, topics.IMU, self._on_imu, topics.SUB_QOS)
+        self.create_subscription(LinkPitches, topics.LINK_PITCHES, self._on_pitches, topics.SUB_QOS)
         self.cmd_pub = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
         self.status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, topics.DATA_QOS)
         self.create_service(Trigger, "/controller/start", self._on_start)

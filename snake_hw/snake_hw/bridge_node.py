@@ -37,7 +37,7 @@ class BridgeNode(Node):
         self.imu_pub = self.create_publisher(Imu, topics.IMU, topics.DATA_QOS)
         self.pitch_pub = self.create_publisher(LinkPitches, topics.LINK_PITCHES, topics.DATA_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
-        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_states, topics.DATA_QOS)
+        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_states, topics.SUB_QOS)
         self.lock = threading.Lock()
         self.diag_lock = threading.Lock()  # the reader thread and the timer both report
         self.theta: dict[str, float] = {}

@@ -56,7 +56,7 @@ class BusNode(Node):
         self.rate = self._allowed_rate(rate or cfg.motors.rate)
         self.state_pub = self.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
-        self.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self._on_command, topics.DATA_QOS)
+        self.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self._on_command, topics.SUB_QOS)
         services = MutuallyExclusiveCallbackGroup()
         self.create_service(SetTorque, topics.SRV_SET_TORQUE, self._on_torque, callback_group=services)
         self.create_service(RebootMotors, topics.SRV_REBOOT, self._on_reboot, callback_group=services)

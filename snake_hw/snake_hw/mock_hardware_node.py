@@ -28,6 +28,7 @@ from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 SRV_SETTLE = "/twin/settle"
 # Stamps go through integer nanoseconds; a command "at t" may come back a nanosecond early.
 STAMP_SLACK = 1e-6
+CLOCK_HEARTBEAT = 0.1  # s of wall time between repeated /clock messages while the twin waits
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -45,6 +46,7 @@ class MockHardware:
         self.status_state = ControllerStatus.STATE_WAITING
         self.command_stamp = -math.inf
         self.lockstep_timeouts = 0
+        self.started = True  # main() clears it when the supervisor is to run the start sequence
         self.bad_commands = 0
         self.next_diagnostics = 0.0
         self.wall_start = time.monotonic()
@@ -57,8 +59,8 @@ class MockHardware:
         self.pub_track = n.create_publisher(WheelTracking, topics.WHEEL_TRACKING, topics.DATA_QOS)
         self.pub_diag = n.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
         self.pub_clock = n.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
-        n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.DATA_QOS)
-        n.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.on_status, topics.DATA_QOS)
+        n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.SUB_QOS)
+        n.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.on_status, topics.SUB_QOS)
         n.create_service(SetTorque, topics.SRV_SET_TORQUE, self.on_set_torque)
         n.create_service(RebootMotors, topics.SRV_REBOOT, self.on_reboot)
         n.create_service(SetOperatingMode, topics.SRV_SET_MODE, self.on_set_mode)
@@ -104,6 +106,7 @@ class MockHardware:
 
     def on_settle(self, req: Any, res: Any) -> Any:
         """Re-run the start sequence of S2.2-S2.3 from the placement; the message is the initial shape (JSON)."""
+        self.started = True
         self.twin.reset()
         shape = self.twin.start()
         self.twin.read()  # the settling is before the trial: not published
@@ -169,6 +172,20 @@ class MockHardware:
             )
         self.pub_diag.publish(DiagnosticArray(header=msgconv.header(twin.time), status=statuses))
 
+    def controller_present(self) -> bool:
+        """A controller node publishes its status (its /clock subscription gets the heartbeat)."""
+        return self.node.count_publishers(topics.CONTROLLER_STATUS) > 0
+
+    def wait_for_start(self, executor: SingleThreadedExecutor) -> None:
+        """Without auto_start, time stands at its start until /twin/settle runs the start sequence."""
+        heartbeat = 0.0
+        while rclpy.ok(context=self.node.context) and not self.started:
+            if time.monotonic() >= heartbeat:
+                self.pub_clock.publish(Clock(clock=msgconv.to_time(self.twin.time)))
+                heartbeat = time.monotonic() + CLOCK_HEARTBEAT
+            executor.spin_once(timeout_sec=0.02)
+        self.publish_due()
+
     def controller_caught_up(self) -> bool:
         t = self.twin.time - STAMP_SLACK
         if self.status_stamp < t:
@@ -176,19 +193,28 @@ class MockHardware:
         return self.status_state != ControllerStatus.STATE_RUNNING or self.command_stamp >= t
 
     def run(self, executor: SingleThreadedExecutor, duration: float) -> None:
+        self.wait_for_start(executor)
         end = self.twin.time + duration if duration > 0 else math.inf
         first = True
-        self.publish_due()
         while rclpy.ok(context=self.node.context) and self.twin.time < end - 1e-9:
             if self.lockstep:
                 timeout = self.config.sim.startup_timeout if first else self.config.sim.lockstep_timeout
                 deadline = time.monotonic() + timeout
-                while not self.controller_caught_up():
-                    left = deadline - time.monotonic()
+                # At the start, only wait for a controller to be there: its timer runs on /clock and
+                # cannot tick before the clock first moves past one period.
+                ready = self.controller_present if first else self.controller_caught_up
+                heartbeat = time.monotonic() + CLOCK_HEARTBEAT
+                while not ready():
+                    now = time.monotonic()
+                    left = deadline - now
                     if left <= 0:
                         self.lockstep_timeouts += 1
                         break
-                    executor.spin_once(timeout_sec=min(left, 0.05))
+                    if now >= heartbeat:
+                        # a late subscriber, or a jump of time by /twin/settle, still gets the clock
+                        self.pub_clock.publish(Clock(clock=msgconv.to_time(self.twin.time)))
+                        heartbeat = now + CLOCK_HEARTBEAT
+                    executor.spin_once(timeout_sec=min(left, 0.02))
                 first = False
             else:
                 target = self.wall_start + (self.twin.time - self.sim_start) / self.rtf
@@ -234,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
                 + json.dumps([round(float(v), 4) for v in shape])
             )
         hw = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
+        hw.started = auto_start
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         with contextlib.suppress(KeyboardInterrupt):

@@ -28,9 +28,20 @@ SRV_TRIAL_ABORT = "/trial/abort"
 
 # Every data topic is reliable with a deep queue: the recorder must lose nothing at 100 Hz even when
 # it falls behind for a second, and a late command is better than a silently dropped one.
+# Publishers offer transient-local durability so that a recorder whose subscription matches a moment
+# late (DDS discovery on a busy machine) still receives what was published before: the writer keeps
+# the last 1000 messages (10 s at 100 Hz). Ordinary subscribers ask for volatile (SUB_QOS) and get
+# only new messages, as rosbag2 does for its own late-joining readers.
 DATA_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=200,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+SUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -40,8 +40,8 @@ class Rig:
         self.imu_pub = self.io.create_publisher(Imu, topics.IMU, topics.DATA_QOS)
         self.commands: list[MotorCommand] = []
         self.statuses: list[ControllerStatus] = []
-        self.io.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.commands.append, topics.DATA_QOS)
-        self.io.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.statuses.append, topics.DATA_QOS)
+        self.io.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.commands.append, topics.SUB_QOS)
+        self.io.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.statuses.append, topics.SUB_QOS)
         self.start_client = self.io.create_client(Trigger, "/controller/start")
         self.stop_client = self.io.create_client(Trigger, "/controller/stop")
         self.force = np.zeros(10)

@@ -40,7 +40,7 @@ class Listener:
             (topics.LINK_PITCHES, LinkPitches),
         ):
             self.msgs[name] = []
-            self.node.create_subscription(kind, name, self._keep(name), topics.DATA_QOS)
+            self.node.create_subscription(kind, name, self._keep(name), topics.SUB_QOS)
         self.commands = self.node.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
         self.states_pub = self.node.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.executor = SingleThreadedExecutor(context=context)

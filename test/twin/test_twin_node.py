@@ -50,7 +50,7 @@ class TinyController:
             (topics.WHEEL_TRACKING, WheelTracking),
             (topics.DIAGNOSTICS, DiagnosticArray),
         ]:
-            node.create_subscription(kind, topic, lambda m, t=topic: self.received[t].append(m), topics.DATA_QOS)
+            node.create_subscription(kind, topic, lambda m, t=topic: self.received[t].append(m), topics.SUB_QOS)
 
     def on_clock(self, msg: Clock) -> None:
         self.received[topics.CLOCK].append(msg)

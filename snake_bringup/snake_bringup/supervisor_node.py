@@ -393,6 +393,7 @@ class SupervisorNode(Node):
             return
         self.write_result()
         self.stage = Stage.DONE
+        self._publish_status(self.now())  # the bag's last word on the trial, before it closes
         self._call(self.cli_recorder_stop, Trigger.Request(), None, "recorder stop", optional=True)
 
     def write_result(self) -> Path:

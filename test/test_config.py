@@ -13,6 +13,7 @@ from snake_core.config import ConfigError, load_config, load_dataclass
 from snake_core.config.robot import Wheels
 
 SNAKE = str(Path(sys.executable).with_name("snake"))
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 
 
 def run_snake(*args: str) -> subprocess.CompletedProcess[str]:
@@ -88,8 +89,6 @@ def test_cli_check_accepts_shipped_config() -> None:
 
 
 def test_cli_check_single_files() -> None:
-    from conftest import CONFIG_DIR
-
     result = run_snake("config", "check", *(str(p) for p in sorted(CONFIG_DIR.glob("*.yaml"))))
     assert result.returncode == 0, result.stderr
     assert result.stdout.count(": ok") == len(list(CONFIG_DIR.glob("*.yaml")))

@@ -20,8 +20,9 @@ sim:
     overload_fraction: 0.98
     overload_time: 1.5 s
     temperature: 30
-    active_wheel_torque: 3.0 N*m
-    active_wheel_gain: 2.0
+    active_wheel_torque: 2.9 N*m  # XM430-W210: 2.5 N*m at 12 V, 3.0 N*m at 14.8 V
+    active_wheel_gain: 2.0        # N*m*s/rad velocity loop (S1.2: 0.72 rad/s goals)
+    active_wheel_armature: 0.003  # kg*m^2, W210 rotor through its 212.6:1 gears
   contact:
     solref_timeconst: 10 ms
     solref_dampratio: 1.0
@@ -29,10 +30,12 @@ sim:
     margin: 0 mm
     impratio: 1.0
     tail_wheel: true
+    active_wheel_friction: 1.0    # rubber tyre on the rubber sheet (not in the paper; docs/twin.md)
   placement:
     wheel8_x: 20 mm             # wheel 8 on the main bump's rear slope (S2.2, Fig. 6(a))
     jitter: 2 mm
     drop: 1 mm
+    behind_bump_gap: 60 mm      # 'behind_bump': head wheel centre this far behind the bump (S2.2 climb)
   noise:
     fsr_voltage: 1 mV
     fsr_voltage_step: 1 mV

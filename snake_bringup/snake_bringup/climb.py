@@ -23,6 +23,11 @@ FloatArray = NDArray[np.float64]
 # Joint 10 counts as at its lift angle within this.
 LIFT_TOLERANCE = math.radians(3.0)
 LIFT_TIMEOUT = 3.0  # s
+# The wheel at the bump joint carries weight on the ground until the joint pitched up behind the bump
+# lifts it; its push counts once it has hung unloaded for ARM_TIME since the last propagation, and has
+# then pressed for PUSH_TIME (a bounce when the torques change is neither).
+ARM_TIME = 0.3  # s
+PUSH_TIME = 0.1  # s
 
 
 class ClimbError(Exception):
@@ -58,7 +63,9 @@ class ClimbSequence:
     propagations: int = 0
     _t_phase: float | None = None
     _t_start: float | None = None
-    _armed: bool = True
+    _armed: bool = False
+    _since: float | None = None  # when the trigger wheel last changed between loaded and unloaded
+    _loaded: bool | None = None
     log: list[str] = field(default_factory=list)
 
     @property
@@ -72,6 +79,8 @@ class ClimbSequence:
 
     def _propagate(self, t: float, why: str) -> None:
         self.propagations += 1
+        self._armed = False
+        self._loaded = None
         last_joint = self.trial.climb_last_wheel - 1  # wheel k sits at joint k-1
         if self.bump_joint >= last_joint:
             self.phase = Phase.LIFTING
@@ -93,12 +102,15 @@ class ClimbSequence:
         if self.phase is Phase.PUSHING:
             # the wheel at the bump joint (wheel bump_joint + 1) pushing against the bump triggers propagation
             wheel = self.bump_joint + 1
-            pushing = wheel_forces[wheel - 1] > self.trial.climb_contact_force
-            if pushing and self._armed:
-                self._propagate(t, f"wheel {wheel} pushing the bump")
-                self._armed = False
-            elif not pushing:
+            pushing = bool(wheel_forces[wheel - 1] > self.trial.climb_contact_force)
+            if pushing != self._loaded:
+                self._loaded, self._since = pushing, t
+            assert self._since is not None
+            held = t - self._since
+            if not pushing and held >= ARM_TIME:
                 self._armed = True
+            elif pushing and self._armed and held >= PUSH_TIME:
+                self._propagate(t, f"wheel {wheel} pushing the bump")
         if self.phase is Phase.LIFTING:
             lifted = abs(joint_angles[self.n - 1] - self.robot.active_wheel.lift_angle) < LIFT_TOLERANCE
             assert self._t_phase is not None

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_bringup.climb import ClimbError, ClimbSequence, Phase
+from snake_bringup.climb import ARM_TIME, PUSH_TIME, ClimbError, ClimbOutput, ClimbSequence, Phase
 from snake_core.config import SnakeConfig, load_config
 from snake_core.signals import MODE_VELOCITY
 
@@ -17,24 +17,43 @@ def config() -> SnakeConfig:
     return load_config()
 
 
+def feed(seq: ClimbSequence, t0: float, t1: float, angles: np.ndarray, forces: np.ndarray) -> ClimbOutput:
+    """Updates every 10 ms from t0 to t1 with the same inputs; the last output."""
+    out = seq.update(t0, angles, forces)
+    for t in np.arange(t0 + 0.01, t1 + 1e-9, 0.01):
+        out = seq.update(float(t), angles, forces)
+    return out
+
+
 def test_pattern_propagates_when_the_wheel_at_the_bump_pushes(config: SnakeConfig) -> None:
     seq = ClimbSequence(config.robot, config.trial)
     angles = np.zeros(10)
     forces = np.zeros(10)
-    out = seq.update(0.0, angles, forces)
+    forces[1] = 5.0  # wheel 2 bears weight on the ground behind the bump: not a push
+    out = feed(seq, 0.0, 2.0, angles, forces)
+    assert seq.bump_joint == 1
     assert out.phase is Phase.PUSHING and seq.bump_joint == 1
     assert out.torque.all()  # nothing ahead of joint 1 to let go
     assert out.command.goal[0] == pytest.approx(config.trial.climb_pitch)
     assert out.command.goal[9] == pytest.approx(config.robot.active_wheel.push_angle)
     assert out.command.name[-1] == "active_wheel" and out.command.mode[-1] == MODE_VELOCITY
     assert out.command.goal[-1] == pytest.approx(config.robot.active_wheel.spin_speed)
-    forces[1] = 1.0  # wheel 2 (at joint 1) hits the bump
-    out = seq.update(0.1, angles, forces)
+    forces[1] = 0.0  # joint 1 pitched up: wheel 2 hangs ...
+    feed(seq, 2.01, 2.03 + ARM_TIME, angles, forces)
+    assert seq.bump_joint == 1
+    forces[1] = 1.0  # ... then bounces, shorter than PUSH_TIME: not a push
+    feed(seq, 2.4, 2.4 + PUSH_TIME / 2, angles, forces)
+    forces[1] = 0.0
+    feed(seq, 2.5, 2.6, angles, forces)
+    assert seq.bump_joint == 1
+    forces[1] = 1.0  # ... then hits the bump
+    out = feed(seq, 2.61, 2.63 + PUSH_TIME, angles, forces)
     assert seq.bump_joint == 2
     assert not out.torque[0] and out.torque[1:].all()  # joint 1 now conforms with torque off
     assert out.command.goal[1] == pytest.approx(config.trial.climb_pitch)
-    # the same wheel still pushing does not propagate again
-    seq.update(0.2, angles, forces)
+    # wheel 3, loaded on the ground from the start, does not propagate again until it has hung
+    forces[2] = 3.0
+    feed(seq, 2.8, 4.0, angles, forces)
     assert seq.bump_joint == 2
 
 
@@ -45,8 +64,9 @@ def test_operator_trigger_and_the_end_of_the_climb(config: SnakeConfig) -> None:
     for i in range(6):
         seq.trigger(float(i))
     assert seq.bump_joint == 7 and seq.phase is Phase.PUSHING
+    feed(seq, 6.0, 7.0, angles, forces)
     forces[7] = 1.0  # wheel 8, third from the tail, touches the bump
-    out = seq.update(10.0, angles, forces)
+    out = feed(seq, 7.01, 10.0, angles, forces)
     assert out.phase is Phase.LIFTING
     assert out.command.goal[-1] == 0.0  # active wheel stopped
     assert out.command.goal[9] == pytest.approx(config.robot.active_wheel.lift_angle)

@@ -30,8 +30,15 @@ class ServoModel:
     )
     overload_time: float = spec(1.5, unit="s", gt=0.0, le=60.0, doc="sustained overload before the servo shuts down")
     temperature: float = spec(30.0, ge=-20.0, le=100.0, doc="degC reported as Present Temperature")
-    active_wheel_torque: float = spec(3.0, unit="N*m", gt=0.0, le=20.0, doc="XM430-W210 stall torque near 14 V")
-    active_wheel_gain: float = spec(2.0, gt=0.0, le=100.0, doc="N*m*s/rad of the active wheel's velocity loop")
+    active_wheel_torque: float = spec(
+        2.9, unit="N*m", gt=0.0, le=20.0, doc="XM430-W210 stall torque at 14 V: 2.5 at 12 V, 3.0 at 14.8 V (e-manual)"
+    )
+    active_wheel_gain: float = spec(
+        2.0, gt=0.0, le=100.0, doc="N*m*s/rad of the active wheel's velocity loop: full torque at 1.45 rad/s short"
+    )
+    active_wheel_armature: float = spec(
+        0.003, ge=0.0, le=1.0, doc="kg*m^2 rotor inertia of the W210 reflected through its 212.6:1 gears"
+    )
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,9 @@ class ContactModel:
     margin: float = spec(0.0, unit="m", ge=0.0, le=0.01)
     impratio: float = spec(1.0, ge=1.0, le=100.0, doc="friction-to-normal impedance ratio")
     tail_wheel: bool = spec(True, doc="a passive wheel pair without FSR at joint 10, as on every link end (2.1)")
+    active_wheel_friction: float = spec(
+        1.0, ge=0.0, le=5.0, doc="rubber tyre on the rubber sheet; the paper gives none (docs/twin.md)"
+    )
 
 
 @dataclass(frozen=True)
@@ -53,6 +63,9 @@ class Placement:
     wheel8_x: float = spec(0.02, unit="m", ge=-0.5, le=0.5, doc="x of wheel 8's centre on the main bump's rear slope")
     jitter: float = spec(0.002, unit="m", ge=0.0, le=0.05, doc="seeded uniform jitter of that x")
     drop: float = spec(0.001, unit="m", ge=0.0, le=0.05, doc="start this far above the terrain")
+    behind_bump_gap: float = spec(
+        0.06, unit="m", gt=0.0, le=0.5, doc="'behind_bump': the head wheel's centre this far behind x = 0 (S2.2)"
+    )
 
 
 @dataclass(frozen=True)

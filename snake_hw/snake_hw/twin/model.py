@@ -10,7 +10,6 @@ from snake_core.terrain import Bump, Terrain
 
 # The active wheel's own mass, taken out of link 10's mass (S1.2: link 10 is the whole module).
 ACTIVE_WHEEL_MASS = 0.05
-ACTIVE_WHEEL_FRICTION = 1.0  # rubber tyre on rubber sheet; used only while climbing (S2.2)
 
 # Collision filters: terrain geoms have contype 1, robot wheels conaffinity 1, so only wheel-terrain
 # pairs are tested (no self contact, no terrain-terrain).
@@ -146,10 +145,10 @@ def build_mjcf(config: SnakeConfig, case: CaseConfig, options: ModelOptions | No
             ra = robot.active_wheel.diameter / 2
             parts += [
                 f'<body name="active_wheel" pos="{_vec(-length, 0, 0)}">',
-                '<joint name="active_wheel" type="hinge" axis="0 1 0" damping="0.001"/>',
+                f'<joint name="active_wheel" type="hinge" axis="0 1 0" damping="0.001" armature="{_f(servo.active_wheel_armature)}"/>',
                 f'<inertial pos="0 0 0" mass="{_f(ACTIVE_WHEEL_MASS)}" diaginertia="{_vec(*(ACTIVE_WHEEL_MASS * ra * ra / 2,) * 3)}"/>',
                 f'<geom name="active_wheel" type="sphere" size="{_f(ra)}" {_WHEEL} condim="3" '
-                f'friction="{_vec(ACTIVE_WHEEL_FRICTION, 0, 0)}" solref="{solref}" solimp="{solimp}" mass="0"/>',
+                f'friction="{_vec(c.active_wheel_friction, 0, 0)}" solref="{solref}" solimp="{solimp}" mass="0"/>',
                 "</body>",
             ]
         return "\n".join(parts)

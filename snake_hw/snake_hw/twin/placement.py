@@ -79,3 +79,14 @@ def lay_straight(
     phi_last = -lift_angle
     points[n] = points[n - 1] - lengths[n - 1] * np.array([math.cos(phi_last), math.sin(phi_last)])
     return points, theta
+
+
+def lay_behind_bump(gap: float, radius: float, lengths: Sequence[float]) -> tuple[FloatArray, FloatArray]:
+    """S2.2's start of the climb: straight on the ground, head wheel centre ``gap`` behind the bump (x = 0).
+
+    Every joint is straight, joint 10 too: the active wheel rests on the ground beside the tail wheel
+    until the climb presses it down by its push angle.
+    """
+    if gap <= 0:
+        raise PlacementError(f"gap {gap:g} m behind the bump is not positive")
+    return lay_straight(-gap, radius, lengths, 0.0)

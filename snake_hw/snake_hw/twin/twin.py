@@ -27,7 +27,7 @@ from snake_core.signals import (
 )
 from snake_core.terrain import Terrain
 from snake_hw.twin.model import ModelOptions, build_mjcf, kp_kv
-from snake_hw.twin.placement import lay_on_terrain, lay_straight
+from snake_hw.twin.placement import lay_behind_bump, lay_on_terrain, lay_straight
 from snake_hw.twin.sensors import FsrBoard
 
 FloatArray = NDArray[np.float64]
@@ -97,8 +97,8 @@ class Twin:
             self.case = config.case(case)
         except KeyError as exc:
             raise TwinError(str(exc)) from exc
-        if placement not in ("trackway", "straight"):
-            raise TwinError(f"placement {placement!r} is not 'trackway' or 'straight'")
+        if placement not in ("trackway", "straight", "behind_bump"):
+            raise TwinError(f"placement {placement!r} is not 'trackway', 'straight' or 'behind_bump'")
         self.config = config
         self.case_name = case
         self.seed = config.sim.seed if seed is None else seed
@@ -222,6 +222,9 @@ class Twin:
         if self.placement == "straight":
             z = r if self.head_z is None else self.head_z
             points, theta = lay_straight(self.head_x, z, robot.links.length, lift)
+        elif self.placement == "behind_bump":
+            # S2.2: straight behind the bump, to climb it with the active wheel (docs/twin.md)
+            points, theta = lay_behind_bump(self.config.sim.placement.behind_bump_gap, r, robot.links.length)
         else:
             p = self.config.sim.placement
             x = p.wheel8_x + float(self.rng.uniform(-p.jitter, p.jitter))

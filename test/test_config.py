@@ -140,3 +140,12 @@ def test_every_subcommand_has_help() -> None:
         result = run_snake(command, "--help")
         assert result.returncode == 0, (command, result.stderr)
         assert f"usage: snake {command}" in result.stdout
+
+
+def test_a_bare_off_in_yaml_is_the_word_off(config_copy: Path) -> None:
+    path = config_copy / "trial.yaml"
+    path.write_text(path.read_text().replace("safe_state: hold", "safe_state: off"))
+    assert load_config(config_copy).trial.safe_state == "off"
+    path.write_text(path.read_text().replace("safe_state: off", "safe_state: maybe"))
+    with pytest.raises(ConfigError, match="one of 'hold', 'off'"):
+        load_config(config_copy)

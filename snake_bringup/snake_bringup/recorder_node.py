@@ -164,6 +164,8 @@ class RecorderNode(Node):
         for name, types in self.get_topic_names_and_types():
             if name in self.subs or name in self.skipped or not self.wanted(name):
                 continue
+            if self.count_publishers(name) == 0:
+                continue  # only subscribed to so far: nothing to record, and no QoS offered yet
             if len(types) != 1:
                 self.skip(name, f"has {len(types)} types {types}; recording none")
                 continue

@@ -156,6 +156,10 @@ class _Loader:
             inner = [a for a in args if a is not type(None)]
             return self.value(inner[0], value, key, meta)
         if origin is Literal:
+            # YAML 1.1 reads a bare off/on (and no/yes) as a boolean; take it back as the word it was
+            if isinstance(value, bool):
+                spelled = {False: ("off", "no"), True: ("on", "yes")}[value]
+                value = next((w for w in spelled if w in get_args(tp)), value)
             if value not in get_args(tp):
                 self.fail(key, value, _describe(tp))
             return value

@@ -1,0 +1,97 @@
+"""A trial on the robot's code path: bus node and bridge against the Dynamixel and Arduino emulators on ptys.
+
+The nodes are the ones that run on the robot; only the device paths (in a copied config) differ. The
+trial ends by a rule, and the servos are left in the configured safe state.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from snake_core.config import load_config
+from snake_hw.emulators.arduino import ArduinoBoard
+from snake_hw.emulators.dynamixel_chain import DynamixelChain
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SNAKE = str(Path(sys.executable).with_name("snake"))
+REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+@pytest.fixture
+def robot(tmp_path: Path) -> Iterator[tuple[Path, DynamixelChain, ArduinoBoard]]:
+    cfg = load_config(REPO_CONFIG)
+    chain = DynamixelChain.for_config(
+        tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id
+    )
+    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    board = ArduinoBoard(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m)
+    for fsr in range(1, 21):
+        board.set_load(fsr, 1.0)  # every wheel on the ground
+    config_dir = tmp_path / "config"
+    shutil.copytree(REPO_CONFIG, config_dir)
+    hardware = config_dir / "hardware.yaml"
+    text = hardware.read_text().replace("/dev/ttyUSB0", str(chain.path)).replace("/dev/ttyACM0", str(board.path))
+    hardware.write_text(text)
+    with chain, board:
+        yield config_dir, chain, board
+
+
+def run_trial(config_dir: Path, out: Path, extra: list[str]) -> subprocess.CompletedProcess[str]:
+    args = [SNAKE, "trial", "--controller", "P", "--case", "i", "--hardware", "real", "--start", "none"]
+    args += ["--config-dir", str(config_dir), "--out", str(out), "--max-duration", "3", "--no-picture", *extra]
+    return subprocess.run(args, capture_output=True, text=True, timeout=180, check=False)
+
+
+def test_robot_trial_against_emulators_holds_at_the_end(
+    tmp_path: Path, robot: tuple[Path, DynamixelChain, ArduinoBoard]
+) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from snake_analysis.bag import snake_typestore
+
+    config_dir, chain, _board = robot
+    run = run_trial(config_dir, tmp_path / "runs", [])
+    trial = tmp_path / "runs" / "P_i_s0000"
+    assert run.returncode == 0, (
+        run.stdout + run.stderr + "".join(p.read_text()[-1500:] for p in (trial / "logs").glob("*.log"))
+    )
+    result = json.loads((trial / "result.json").read_text())
+    assert result["hardware"] == "real" and result["outcome"] == "failure"
+    assert result["reason"] == "maximum trial duration reached"
+    with AnyReader([trial / "bag"], default_typestore=snake_typestore()) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert {
+            "/motor_states",
+            "/contact_forces",
+            "/imu",
+            "/link_pitches",
+            "/motor_commands",
+            "/trial_status",
+        } <= topics
+        assert "/wheel_tracking" not in topics  # no camera on the robot
+        states = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages() if c.topic == "/motor_states"]
+    assert len(states) > 60  # 31 Hz for more than 3 s
+    assert all(states[-1].valid) and len(states[-1].name) == 19
+    # safe state "hold" (config): every pitch servo still has torque when the trial is over
+    cfg = load_config(config_dir)
+    assert all(chain.servo(i).torque for i in cfg.motors.pitch_ids)
+
+
+def test_robot_trial_torque_off_at_the_end_when_configured(
+    tmp_path: Path, robot: tuple[Path, DynamixelChain, ArduinoBoard]
+) -> None:
+    config_dir, chain, _board = robot
+    trial_yaml = config_dir / "trial.yaml"
+    trial_yaml.write_text(trial_yaml.read_text().replace("safe_state: hold", "safe_state: off"))
+    run = run_trial(config_dir, tmp_path / "runs", [])
+    assert run.returncode == 0, run.stdout + run.stderr
+    cfg = load_config(config_dir)
+    assert not any(chain.servo(i).torque for i in cfg.motors.pitch_ids)

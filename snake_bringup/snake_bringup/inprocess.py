@@ -17,15 +17,17 @@ from typing import Any
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from snake_bringup.climb import ClimbError, ClimbSequence
 from snake_bringup.recording.bagwriter import BagOptions, BagWriter
 from snake_bringup.recording.qos import QosProfile
 from snake_bringup.rules import Ending, Snapshot, TrialRules
 from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc_now
+from snake_bringup.twinclimb import TwinClimbError, climb_on_twin
 from snake_controllers.base import ControllerError, build_controller
 from snake_controllers.observation import ObservationBuilder
 from snake_core.config import SnakeConfig
 from snake_hw import msgconv, topics
-from snake_hw.twin.twin import Twin
+from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import ControllerStatus, TerrainProfile, TrialStatus
 
 # The QoS every publisher of the trial graph offers (snake_hw.topics.DATA_QOS), as recorded in bags.
@@ -59,6 +61,8 @@ class TrialSpec:
     out: Path
     max_duration: float = 0.0  # s; 0 keeps trial.max_duration
     record: bool = True
+    # "settle": laid over the bump and settled (Twin.start); "climb": S2.2 from behind the bump
+    start: str = "settle"
 
     @property
     def trial_id(self) -> str:
@@ -100,8 +104,10 @@ def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
     started_at = utc_now()
     trial_cfg = config.trial if spec.max_duration <= 0 else replace(config.trial, max_duration=spec.max_duration)
     try:
+        if spec.start not in ("settle", "climb"):
+            raise ValueError(f"start {spec.start!r} is not 'settle' or 'climb'")
         controller = build_controller(spec.controller, config)
-        twin = Twin(config, spec.case, spec.seed)
+        twin = Twin(config, spec.case, spec.seed, placement="behind_bump" if spec.start == "climb" else "trackway")
     except Exception as exc:
         raise InProcessError(f"{spec.trial_id}: {exc}") from exc
     rules = TrialRules(trial_cfg, config.robot, twin.terrain)
@@ -126,8 +132,8 @@ def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
             bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
     rec = _Recorder(bag)
 
-    def drain() -> None:
-        readings = twin.read()
+    def drain(readings: TwinReadings | None = None) -> None:
+        readings = twin.read() if readings is None else readings
         for m in readings.motors:
             builder.add_motors(m)
             latest["motors"] = m
@@ -157,7 +163,20 @@ def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
         terrain_msg.finish_x = float(twin.terrain.finish_x)
         rec.write(topics.TERRAIN, terrain_msg, t)
         rec.write(topics.TRIAL_STATUS, _status_msg(t, spec, TrialStatus.PHASE_SETTLING, rules, None), t)
-        shape = twin.start()
+        if spec.start == "climb":
+            try:
+                climbed = climb_on_twin(
+                    twin,
+                    ClimbSequence(config.robot, trial_cfg),
+                    on_read=drain,
+                    on_command=lambda c: rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(c), c.stamp),
+                )
+            except (ClimbError, TwinClimbError) as exc:
+                ending = rules.abort(twin.time, f"climb failed: {exc}")
+                raise InProcessError(f"{spec.trial_id}: climb failed: {exc}") from exc
+            shape = climbed.initial_shape
+        else:
+            shape = twin.start()
         initial = [float(v) for v in shape]
         drain()
         t = twin.time

@@ -224,7 +224,9 @@ class Twin:
             points, theta = lay_straight(self.head_x, z, robot.links.length, lift)
         elif self.placement == "behind_bump":
             # S2.2: straight behind the bump, to climb it with the active wheel (docs/twin.md)
-            points, theta = lay_behind_bump(self.config.sim.placement.behind_bump_gap, r, robot.links.length)
+            p = self.config.sim.placement
+            gap = p.behind_bump_gap + float(self.rng.uniform(-p.jitter, p.jitter))
+            points, theta = lay_behind_bump(gap, r, robot.links.length)
         else:
             p = self.config.sim.placement
             x = p.wheel8_x + float(self.rng.uniform(-p.jitter, p.jitter))

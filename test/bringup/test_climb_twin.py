@@ -1,0 +1,98 @@
+"""The S2.2 climb on the MuJoCo twin: from behind the bump to the start pose, and a trial started by climbing."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from snake_bringup.climb import ClimbSequence, Phase
+from snake_bringup.inprocess import InProcessError, TrialSpec, run_trial
+from snake_bringup.twinclimb import climb_on_twin
+from snake_core.config import SnakeConfig, load_config
+from snake_core.signals import JointCommand
+from snake_hw.twin import Twin
+
+
+@pytest.fixture(scope="module")
+def config() -> SnakeConfig:
+    return load_config()
+
+
+def active_wheel_contacts(twin: Twin) -> int:
+    g = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "active_wheel")
+    return sum(1 for i in range(twin.data.ncon) if g in (twin.data.contact[i].geom1, twin.data.contact[i].geom2))
+
+
+def test_behind_bump_placement_is_straight_on_the_ground(config: SnakeConfig) -> None:
+    twin = Twin(config, "i", 0, placement="behind_bump")
+    r = config.robot.wheels.radius
+    track = twin.wheel_track()
+    gap = config.sim.placement.behind_bump_gap
+    assert -gap - config.sim.placement.jitter <= track.x[0] <= -gap + config.sim.placement.jitter
+    assert track.x[0] + r < 0.0  # the head wheel is short of the bump's rear edge
+    np.testing.assert_allclose(track.z, r + config.sim.placement.drop, atol=1e-6)  # active wheel too
+    np.testing.assert_allclose(twin.joint_angles(), 0.0, atol=1e-9)
+
+
+def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeConfig) -> None:
+    twin = Twin(config, "i", 0, placement="behind_bump")
+    seq = ClimbSequence(config.robot, config.trial)
+    r = config.robot.wheels.radius
+    # at each propagation: the wheel that triggered it (at the old bump joint) and where it was
+    at_trigger: list[tuple[int, float, float]] = []
+    aw_contact_while_pushing: list[int] = []
+    last = [seq.bump_joint, seq.phase]
+
+    def on_command(command: JointCommand) -> None:
+        if seq.phase is Phase.PUSHING:
+            aw_contact_while_pushing.append(active_wheel_contacts(twin))
+        if seq.bump_joint != last[0] or (seq.phase is not last[1] and seq.phase is Phase.LIFTING):
+            wheel = last[0] + 1
+            track = twin.wheel_track()
+            at_trigger.append((wheel, float(track.x[wheel - 1]), float(track.z[wheel - 1])))
+        last[:] = [seq.bump_joint, seq.phase]
+
+    result = climb_on_twin(twin, seq, on_command=on_command)
+
+    # one propagation per wheel from wheel 2 to wheel 8 (the last one starts the lift), in order
+    assert result.propagations == config.trial.climb_last_wheel - 1
+    assert [j for _, j in result.bump_joints] == list(range(1, config.trial.climb_last_wheel))
+    assert [w for w, _, _ in at_trigger] == list(range(2, config.trial.climb_last_wheel + 1))
+    times = [t for t, _ in result.bump_joints]
+    assert all(b > a for a, b in itertools.pairwise(times))
+    for wheel, x, z in at_trigger:
+        # the wheel is at the bump's rear edge, pressed against it and starting up it, not on the flat
+        assert -r <= x <= 0.05, (wheel, x)
+        assert z > r + 0.005, (wheel, z)
+    assert sum(aw_contact_while_pushing) > 0.9 * len(aw_contact_while_pushing)  # the wheel pushes on the ground
+
+    # the start pose: wheel 8 on the bump's rear slope, wheel 9 behind it, the active wheel lifted and clear
+    track = twin.wheel_track()
+    assert 0.0 <= track.x[7] <= 0.05 and track.z[7] > r + 0.01
+    assert track.x[8] < 0.0
+    lift = config.robot.active_wheel.lift_angle
+    assert abs(result.initial_shape[9] - lift) < math.radians(3.0)
+    assert seq.phase is Phase.DONE and twin.torque_on.all() and twin.wheel_speed == 0.0
+    assert active_wheel_contacts(twin) == 0
+    assert track.z[10] - twin.terrain.height(np.array([track.x[10]]))[0] > r + 0.03
+    # the initial shape conforms to the terrain: every passive wheel within a few mm of it
+    assert np.all(np.abs(twin.clearance()) < 0.003), twin.clearance()
+    np.testing.assert_allclose(twin.initial_shape, result.initial_shape)
+    assert twin.stalls == 0
+
+
+def test_a_trial_that_starts_by_climbing(config: SnakeConfig, tmp_path: Path) -> None:
+    result = run_trial(TrialSpec("P", "i", 4, tmp_path, max_duration=3.0, start="climb"), config)
+    assert result.outcome != "aborted", result.reason
+    assert result.duration == pytest.approx(3.0, abs=0.05)
+    assert result.initial_shape is not None and len(result.initial_shape) == 10
+    assert abs(result.initial_shape[9] - config.robot.active_wheel.lift_angle) < math.radians(3.0)
+    # the bent shape over the bump, not the straight robot it started as
+    assert max(abs(v) for v in result.initial_shape[:9]) > math.radians(10.0)
+    with pytest.raises(InProcessError, match="start"):
+        run_trial(TrialSpec("P", "i", 4, tmp_path / "x", max_duration=1.0, start="jump"), config)

@@ -9,8 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from snake_analysis.bag import N_WHEELS
-from snake_analysis.profile import Profile
 from snake_analysis.timeline import Frames
+from snake_core.profile import Profile
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -9,8 +9,8 @@ from numpy.typing import NDArray
 
 from snake_analysis.bag import BagData
 from snake_analysis.forces import ReactionForces
-from snake_analysis.profile import Profile
 from snake_analysis.timeline import Frames
+from snake_core.profile import Profile
 
 FloatArray = NDArray[np.float64]
 

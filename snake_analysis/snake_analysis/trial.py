@@ -11,9 +11,9 @@ from typing import Any
 from snake_analysis.bag import BagError, read_bag
 from snake_analysis.forces import ReactionForces, reaction_forces
 from snake_analysis.metrics import Constants, performance
-from snake_analysis.profile import Profile, ProfileError
 from snake_analysis.stats import FrameStats, frame_stats
 from snake_analysis.timeline import Frames, TimelineError, align
+from snake_core.profile import Profile, ProfileError
 
 
 class TrialError(Exception):

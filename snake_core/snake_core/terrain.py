@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from snake_core.config.trackway import CaseConfig, TerrainConfig
+from snake_core.profile import Closest, Profile
 
 FloatArray = NDArray[np.float64]
 
@@ -41,14 +41,8 @@ class Bump:
         return np.where((x >= self.x0) & (x <= self.x1), np.maximum(z, 0.0), 0.0)
 
 
-@dataclass(frozen=True)
-class ClosestPoints:
-    """Closest terrain points to query points, with the distance and the surface slope there."""
-
-    x: FloatArray
-    z: FloatArray
-    distance: FloatArray
-    slope: FloatArray  # rad, beta: atan of dz/dx of the surface, negative for downhills
+# Closest points come from the shared polyline code, also used on bags' own /terrain profiles.
+ClosestPoints = Closest
 
 
 class Terrain:
@@ -76,7 +70,7 @@ class Terrain:
         xs = np.linspace(self.x_min, self.x_max, n)
         self._x = xs
         self._z = self.height(xs)
-        self._tree = cKDTree(np.stack([self._x, self._z], axis=1))
+        self._profile = Profile(self._x, self._z)
 
     @property
     def finish_x(self) -> float:
@@ -100,27 +94,8 @@ class Terrain:
         xs = np.linspace(self.x_min, self.x_max, n)
         return xs, self.height(xs)
 
-    def closest(self, px: FloatArray, pz: FloatArray) -> ClosestPoints:
-        """Closest points of the profile to each (px, pz), refined onto the polyline's segments."""
-        qx = np.atleast_1d(np.asarray(px, dtype=float))
-        qz = np.atleast_1d(np.asarray(pz, dtype=float))
-        _, idx = self._tree.query(np.stack([qx, qz], axis=1))
-        idx = np.asarray(idx)
-        best_x = self._x[idx].copy()
-        best_z = self._z[idx].copy()
-        best_d = np.hypot(qx - best_x, qz - best_z)
-        best_seg = np.clip(idx, 0, self._x.size - 2)
-        for offset in (-1, 0):
-            a = np.clip(idx + offset, 0, self._x.size - 2)
-            ax, az = self._x[a], self._z[a]
-            dx, dz = self._x[a + 1] - ax, self._z[a + 1] - az
-            t = np.clip(((qx - ax) * dx + (qz - az) * dz) / (dx * dx + dz * dz), 0.0, 1.0)
-            cx, cz = ax + t * dx, az + t * dz
-            d = np.hypot(qx - cx, qz - cz)
-            better = d < best_d
-            best_x = np.where(better, cx, best_x)
-            best_z = np.where(better, cz, best_z)
-            best_d = np.where(better, d, best_d)
-            best_seg = np.where(better, a, best_seg)
-        slope = np.arctan2(self._z[best_seg + 1] - self._z[best_seg], self._x[best_seg + 1] - self._x[best_seg])
-        return ClosestPoints(best_x, best_z, best_d, slope)
+    def closest(self, px: FloatArray | float, pz: FloatArray | float) -> Closest:
+        """Closest points of the profile to each (px, pz), with the distance and the slope there."""
+        return self._profile.closest(
+            np.atleast_1d(np.asarray(px, dtype=float)), np.atleast_1d(np.asarray(pz, dtype=float))
+        )

@@ -1,4 +1,4 @@
-"""Closest points of the terrain profile polyline to wheel centres, with the surface slope there (S3.1.2)."""
+"""A terrain profile polyline in the x-z plane: closest points to wheel centres and the surface slope there (S3.1.2)."""
 
 from __future__ import annotations
 

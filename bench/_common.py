@@ -17,7 +17,11 @@ def figure(value: float, unit: str, goal: str = "") -> dict[str, Any]:
     return {"value": float(value), "unit": unit, "goal": goal}
 
 
-def main(run: Callable[[argparse.Namespace], Figures], description: str, extra: Callable[[argparse.ArgumentParser], None] | None = None) -> None:
+def main(
+    run: Callable[[argparse.Namespace], Figures],
+    description: str,
+    extra: Callable[[argparse.ArgumentParser], None] | None = None,
+) -> None:
     """Run a bench: print each figure, and write them as JSON where run_all asks."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")

@@ -25,10 +25,18 @@ class TrialConfig:
     )
     stall_wait: float = spec(10.0, unit="s", gt=0.0, doc="no progress for this long after a motor stall ends the trial")
     settle_time: float = spec(3.0, unit="s", gt=0.0, le=60.0, doc="torques off while the body settles onto the terrain")
-    safe_state: Literal["hold", "off"] = spec("hold", doc="motors at the end of a trial: hold the last goals, or torque off")
+    safe_state: Literal["hold", "off"] = spec(
+        "hold", doc="motors at the end of a trial: hold the last goals, or torque off"
+    )
     liveness_timeout: float = spec(2.0, unit="s", gt=0.0, le=60.0, doc="a node silent this long aborts the trial")
     status_rate: float = spec(10.0, unit="Hz", gt=0.0, le=100.0, doc="rate of /trial_status and of the rule checks")
-    climb_pitch: float = spec(math.radians(30.0), unit="rad", gt=0.0, le=math.pi / 2, doc="S2.2: the joint at the bump pitches up this far")
-    climb_contact_force: float = spec(0.3, unit="N", gt=0.0, le=20.0, doc="S2.2: a wheel pushing the bump harder than this triggers propagation")
-    climb_last_wheel: int = spec(8, ge=2, le=10, doc="S2.2: the climb ends when this wheel (third from the tail) touches the bump")
+    climb_pitch: float = spec(
+        math.radians(30.0), unit="rad", gt=0.0, le=math.pi / 2, doc="S2.2: the joint at the bump pitches up this far"
+    )
+    climb_contact_force: float = spec(
+        0.3, unit="N", gt=0.0, le=20.0, doc="S2.2: a wheel pushing the bump harder than this triggers propagation"
+    )
+    climb_last_wheel: int = spec(
+        8, ge=2, le=10, doc="S2.2: the climb ends when this wheel (third from the tail) touches the bump"
+    )
     climb_timeout: float = spec(300.0, unit="s", gt=0.0, doc="the climb is abandoned after this long")

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import random
 import subprocess
 import sys
 import tempfile
@@ -14,6 +16,9 @@ HERE = Path(__file__).resolve().parent
 
 def main() -> int:
     only = sys.argv[1:]
+    # DDS traffic of the benches stays on this host and off other runs' domains
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     scripts = sorted(p for p in HERE.glob("bench_*.py") if not only or any(o in p.stem for o in only))
     results: dict[str, dict[str, object]] = {}
     results_path = HERE / "results.json"

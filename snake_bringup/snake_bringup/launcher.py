@@ -126,6 +126,7 @@ class TrialPlan:
                         "lockstep": not self.real_time,
                         # the supervisor runs the start sequence through /twin/settle, inside the trial
                         "auto_start": start != "settle",
+                        "placement": "behind_bump" if start == "climb" else "trackway",
                     },
                 )
             )

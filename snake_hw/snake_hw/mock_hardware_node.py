@@ -47,6 +47,8 @@ class MockHardware:
         self.command_stamp = -math.inf
         self.lockstep_timeouts = 0
         self.started = True  # main() clears it when the supervisor is to run the start sequence
+        # behind_bump: the supervisor climbs (S2.2); the plate goes and the load comes once its controller runs
+        self.climb_pending = False
         self.bad_commands = 0
         self.next_diagnostics = 0.0
         self.wall_start = time.monotonic()
@@ -80,6 +82,12 @@ class MockHardware:
     def on_status(self, msg: ControllerStatus) -> None:
         self.status_stamp = max(self.status_stamp, msgconv.from_time(msg.header.stamp))
         self.status_state = msg.state
+        if self.climb_pending and msg.state == ControllerStatus.STATE_RUNNING:
+            # the climb's initial shape is recorded: the rest of Twin.start (S2.3: case iv, ii, iii)
+            self.climb_pending = False
+            self.twin.remove_plate()
+            self.twin.set_backward_load(self.twin.case.backward_load)
+            self.node.get_logger().info(f"climbed; trial conditions of case {self.twin.case_name} applied")
 
     def on_set_torque(self, req: Any, res: Any) -> Any:
         try:
@@ -239,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         rtf = float(node.declare_parameter("real_time_factor", 1.0).value)
         auto_start = bool(node.declare_parameter("auto_start", True).value)
         duration = float(node.declare_parameter("duration", 0.0).value)
+        # trackway: laid over the bump (the settled start pose); behind_bump: to climb it first (S2.2)
+        placement = str(node.declare_parameter("placement", "trackway").value)
         try:
             config = load_config(Path(config_dir) if config_dir else None)
         except ConfigError as exc:
@@ -247,12 +257,18 @@ def main(argv: list[str] | None = None) -> int:
         if not (rtf > 0 and math.isfinite(rtf)):
             node.get_logger().fatal(f"real_time_factor {rtf} is not a positive number")
             return 2
+        if placement not in ("trackway", "behind_bump"):
+            node.get_logger().fatal(f"parameter placement: {placement!r} is not 'trackway' or 'behind_bump'")
+            return 2
         try:
-            twin = Twin(config, str(case), None if seed < 0 else seed)
+            twin = Twin(config, str(case), None if seed < 0 else seed, placement=placement)
         except TwinError as exc:
             node.get_logger().fatal(str(exc))
             return 2
-        if auto_start:
+        climbing = placement == "behind_bump"
+        if climbing:
+            node.get_logger().info(f"case {case}: straight behind the bump, waiting to be climbed (S2.2)")
+        elif auto_start:
             shape = twin.start()
             twin.read()
             node.get_logger().info(
@@ -260,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                 + json.dumps([round(float(v), 4) for v in shape])
             )
         hw = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
-        hw.started = auto_start
+        hw.started = auto_start or climbing
+        hw.climb_pending = climbing
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         with contextlib.suppress(KeyboardInterrupt):

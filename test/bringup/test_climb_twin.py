@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -46,7 +47,7 @@ def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeCo
     # at each propagation: the wheel that triggered it (at the old bump joint) and where it was
     at_trigger: list[tuple[int, float, float]] = []
     aw_contact_while_pushing: list[int] = []
-    last = [seq.bump_joint, seq.phase]
+    last: list[Any] = [seq.bump_joint, seq.phase]
 
     def on_command(command: JointCommand) -> None:
         if seq.phase is Phase.PUSHING:
@@ -82,6 +83,7 @@ def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeCo
     assert track.z[10] - twin.terrain.height(np.array([track.x[10]]))[0] > r + 0.03
     # the initial shape conforms to the terrain: every passive wheel within a few mm of it
     assert np.all(np.abs(twin.clearance()) < 0.003), twin.clearance()
+    assert twin.initial_shape is not None
     np.testing.assert_allclose(twin.initial_shape, result.initial_shape)
     assert twin.stalls == 0
 

@@ -22,6 +22,17 @@ UInt8Array = NDArray[np.uint8]
 
 YAW_NAMES = tuple(f"yaw_{j}" for j in range(1, N_PITCH))
 
+# Adjacent joints closer than this have nothing left to propagate (the trial ends rule of S2.3:
+# "stopped bending after a controller finished propagation all the way through the body").
+SETTLED_BEND = math.radians(2.0)
+
+
+def shape_settled(theta: FloatArray | Sequence[float], tolerance: float = SETTLED_BEND) -> bool:
+    """No joint differs from the one in front of it by more than ``tolerance``: Eq. 1/4 and the backbone
+    carry such a shape into itself, so the body has stopped bending."""
+    th = np.asarray(theta, dtype=float)
+    return th.size < 2 or bool(np.max(np.abs(np.diff(th))) <= tolerance)
+
 
 class ControllerError(Exception):
     """A controller was used before reset, given a malformed input, or produced a non-finite goal."""

@@ -7,7 +7,7 @@ from typing import Literal
 
 import numpy as np
 
-from snake_controllers.base import Controller, FloatArray, Goals
+from snake_controllers.base import Controller, FloatArray, Goals, shape_settled
 from snake_controllers.equations import eq1, period_index
 from snake_controllers.observation import Observation
 from snake_core.signals import MODE_POSITION
@@ -66,7 +66,9 @@ class PropagatingController(Controller):
             self.n_period += 1
         goal = eq1(t_rel, self.n_period, self.period, self.snapshot) + self.offset
         goal[0] = self.head
-        self._finished = self.n_period >= self.n
+        # P's shape is straight after n periods; a head law that is still conforming (Eq. 3, 5) keeps
+        # bending the body, so the propagation has finished only once the shape is settled too
+        self._finished = self.n_period >= self.n and shape_settled(goal)
         return Goals(MODE_POSITION, goal)
 
     def status_values(self) -> dict[str, float]:

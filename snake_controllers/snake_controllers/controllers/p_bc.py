@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_controllers import backbone
-from snake_controllers.base import Controller, ControllerError, FloatArray, Goals
+from snake_controllers.base import Controller, ControllerError, FloatArray, Goals, shape_settled
 from snake_controllers.observation import CONTACT, IMU, MOTORS, Observation
 from snake_core.config import spec
 from snake_core.signals import MODE_POSITION
@@ -71,7 +71,9 @@ class BackboneConformation(Controller):
         self.last_rules = moves.rule
         self.travel += cycles * p.step
         self.goal = backbone.joint_angles(self.scps)
-        self._finished = self.travel >= self.distance
+        # after one body length the initial shape has left the body, but rules 2A-C keep bending it while
+        # wheels are out of contact; finished once nothing is left to propagate
+        self._finished = self.travel >= self.distance and shape_settled(self.goal)
         return Goals(MODE_POSITION, self.goal.copy())
 
     def status_values(self) -> dict[str, float]:

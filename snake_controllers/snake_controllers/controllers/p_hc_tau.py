@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from snake_controllers.base import Controller, FloatArray, Goals
+from snake_controllers.base import Controller, FloatArray, Goals, shape_settled
 from snake_controllers.equations import eq4
 from snake_controllers.observation import MOTORS, Observation
 from snake_core.config import spec
@@ -22,7 +22,11 @@ class PHcTauParams:
     )
     kp: float = spec(-0.53, unit="A/rad", ge=-10.0, le=0.0, doc="K_P of Eq. 4; negative drives theta_i to theta_{i-1}")
     duration: float = spec(
-        72.0, unit="s", gt=0.0, doc="after this the status reports the propagation finished (9 periods of 8 s)"
+        72.0,
+        unit="s",
+        gt=0.0,
+        doc="earliest time the propagation can be finished (9 periods of 8 s); it is once the measured shape "
+        "has settled, since Eq. 4 has no clock of its own",
     )
 
 
@@ -42,5 +46,6 @@ class PHcTau(Controller):
 
     def compute(self, t: float, dt: float, obs: Observation) -> Goals:
         self.currents = eq4(obs.theta, self.n, self.i_head, self.params.kp)
-        self._finished = t - self.t0 >= self.params.duration
+        # Eq. 4 propagates only as far as the body yields: a clock alone does not say the shape has passed
+        self._finished = t - self.t0 >= self.params.duration and shape_settled(obs.theta[: self.n])
         return Goals(MODE_CURRENT, self.currents)

@@ -264,3 +264,16 @@ def test_twin_rejects_bad_input(config: SnakeConfig) -> None:
     with pytest.raises(TwinError, match="case"):
         Twin(config, "vi")
     assert np.all(np.isfinite(twin.data.ctrl))
+
+
+def test_twin_first_reading_of_limp_servos_has_no_current(config: SnakeConfig) -> None:
+    # the placement's forward pass once ran with the model's position gains: the t = 0 reading showed
+    # stall currents on servos whose torque is off
+    twin = Twin(config, "i", seed=0)
+    twin.set_torque(config.robot.pitch_names[:-1], False)
+    twin.step(0.01)
+    first = twin.read().motors[0]
+    assert first.stamp == 0.0
+    limp = np.asarray(first.current[:9])
+    assert np.all(limp == 0.0), limp
+    assert abs(float(first.current[9])) < 0.5 * twin.stall_torque / twin.k_tau  # joint 10 holds, unsaturated

@@ -255,6 +255,9 @@ class Twin:
         # Joint 10 holds the active wheel lifted; the bending joints start limp (S2.2).
         self.torque_on[-1] = True
         self._apply()
+        # the forward pass above ran with the model's default (position-mode) gains, so the first motor
+        # reading would report stall currents on the limp servos; recompute with the servos as set
+        mujoco.mj_forward(self.model, d)
 
     def reset(self) -> None:
         """Back to the placement before settling (time keeps running; the plate is put back)."""

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from snake_core.config import SnakeConfig
-from snake_core.fsr import G, wheel_forces_from_voltages
+from snake_core.fsr import G, force_from_voltage
 
 FloatArray = NDArray[np.float64]
 
@@ -27,6 +27,9 @@ class FsrBoard:
         self.rng = rng
         self._k = np.array([k for k, _ in self.fits])
         self._b = np.array([b for _, b in self.fits])
+        # the voltages are quantised to the ADC step, so each sensor sees few distinct values: the
+        # bridge's own scalar conversion is cached per (sensor, voltage), which gives identical forces
+        self._cache: list[dict[float, float]] = [{} for _ in self.fits]
 
     def voltages(self, wheel_force: FloatArray) -> FloatArray:
         """Voltages of FSR 1..20 for each wheel's force normal to its link; each side carries half.
@@ -46,6 +49,13 @@ class FsrBoard:
         return out
 
     def convert(self, volts: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The bridge's conversion, unchanged (snake_core.fsr): left and right forces per wheel."""
-        left, right = wheel_forces_from_voltages(volts.tolist(), self.fits, self.v_ref, self.r_m, self.max_force)
-        return np.array(left), np.array(right)
+        """The bridge's conversion (snake_core.fsr.force_from_voltage, unchanged): left and right forces per wheel."""
+        out = np.empty(len(self.fits))
+        for i, (v, cache, (k, b)) in enumerate(zip(volts.tolist(), self._cache, self.fits, strict=True)):
+            f = cache.get(v)
+            if f is None:
+                f = force_from_voltage(v, k, b, self.v_ref, self.r_m, self.max_force)
+                if len(cache) < 65536:
+                    cache[v] = f
+            out[i] = f
+        return out[0::2].copy(), out[1::2].copy()

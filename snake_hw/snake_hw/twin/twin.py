@@ -321,6 +321,16 @@ class Twin:
         cur = live & (self.mode == MODE_CURRENT)
         vel = live & (self.mode == MODE_VELOCITY)
         self._live, self._pos, self._cur, self._vel = live, pos, cur, vel
+        # position goals only (the usual trial): ctrl is the masked goal, no current or velocity terms
+        self._pos_only = not (cur.any() or vel.any())
+        self._pos_mask = pos.astype(float)
+        self._all_position = bool((self.mode == MODE_POSITION).all())
+        # the servo-state columns of the motor readings change only here (prebuilt once per change)
+        n_yaw = len(self.yaw_names)
+        self._mode_column = np.concatenate((self.mode, self._yaw_modes))
+        self._torque_column = np.concatenate((self.torque_on, np.ones(n_yaw, dtype=bool)))
+        self._error_column = np.concatenate((self.hw_error, self._yaw_errors))
+        self._alert_column = np.concatenate((self.hw_error != 0, self._yaw_errors.astype(bool)))
         m.actuator_gainprm[self._act, 0] = pos * self.kp + cur * 1.0 + vel * self.kv
         m.actuator_biasprm[self._act, 1] = pos * -self.kp
         m.actuator_biasprm[self._act, 2] = (pos | vel) * -self.kv
@@ -330,8 +340,11 @@ class Twin:
         """Write the goals into ctrl (vectorised; runs per command, not per physics step)."""
         d = self.data
         target = self.goal_position + self._integral / self.kp if self.ki > 0 else self.goal_position
-        torque = np.minimum(np.maximum(self.k_tau * self.goal_current, -self.stall_torque), self.stall_torque)
-        d.ctrl[: self._n] = self._pos * target + self._cur * torque + self._vel * self.goal_velocity
+        if self._pos_only:
+            np.multiply(self._pos_mask, target, out=d.ctrl[: self._n])
+        else:
+            torque = np.minimum(np.maximum(self.k_tau * self.goal_current, -self.stall_torque), self.stall_torque)
+            d.ctrl[: self._n] = self._pos * target + self._cur * torque + self._vel * self.goal_velocity
         d.ctrl[self._aw_act] = self.wheel_speed
 
     def _quantise(self, theta: FloatArray) -> FloatArray:
@@ -345,7 +358,7 @@ class Twin:
             err = self.goal_position - self.data.qpos[self._qadr]
             self._integral = np.where(self._pos, self._integral + self.ki * err * elapsed, 0.0)
             self._apply_ctrl()
-        if not self._overload_pending and max(force.max(), -force.min()) < self._overload_torque:
+        if not self._overload_pending and float(np.abs(force).max()) < self._overload_torque:
             return
         saturated = (np.abs(force) >= self._overload_torque) & self._live
         self._overload = np.where(saturated, self._overload + elapsed, np.maximum(self._overload - elapsed, 0.0))
@@ -385,9 +398,9 @@ class Twin:
             codes is not None
             and goals.size == codes.size == modes.size
             and codes.size > 0  # only pitch-only name sets are cached
-            and (modes == MODE_POSITION).all()
-            and np.isfinite(goals).all()
-            and (self.mode[codes] == MODE_POSITION).all()
+            and self._all_position
+            and not (modes != MODE_POSITION).any()
+            and math.isfinite(float(goals.sum()))  # NaN or inf anywhere makes the sum non-finite
         ):
             # The controller's usual tick: position goals for pitch joints already in position mode.
             self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
@@ -528,26 +541,29 @@ class Twin:
         d = self.data
         n = self._n
         servo = self.config.sim.servo
-        pos = self._quantise(d.qpos[self._qadr])
         vstep, cstep = servo.velocity_step, servo.current_step
-        current = np.round(d.actuator_force[:n] / self.k_tau / cstep) * cstep
         # yaw servos are held straight in position mode: zero angle, speed and current
-        pad = self._yaw_zeros
-        self._last_positions = pos
+        values = np.zeros((4, len(self.motor_names)))
+        position, velocity, current, effort = values
+        position[:n] = np.round(d.qpos[self._qadr] / self.tick) * self.tick
+        velocity[:n] = np.round(d.qvel[self._dadr] / vstep) * vstep
+        current[:n] = np.round(d.actuator_force[:n] / self.k_tau / cstep) * cstep
+        effort[:n] = self.k_tau * current[:n]
+        self._last_positions = position[:n]
         self._out.motors.append(
             MotorReadings(
                 stamp=self.time,
                 name=self.motor_names,
                 id=self.motor_ids,
                 valid=self._all_valid.copy(),
-                position=np.concatenate((pos, pad)),
-                velocity=np.concatenate((np.round(d.qvel[self._dadr] / vstep) * vstep, pad)),
-                current=np.concatenate((current, pad)),
-                effort=np.concatenate((self.k_tau * current, pad)),
-                operating_mode=np.concatenate((self.mode, self._yaw_modes)),
-                torque_enabled=np.concatenate((self.torque_on, self._all_valid[n:])),
-                hardware_error=np.concatenate((self.hw_error, self._yaw_errors)),
-                alert=np.concatenate((self.hw_error != 0, self._yaw_errors.astype(bool))),
+                position=position,
+                velocity=velocity,
+                current=current,
+                effort=effort,
+                operating_mode=self._mode_column.copy(),
+                torque_enabled=self._torque_column.copy(),
+                hardware_error=self._error_column.copy(),
+                alert=self._alert_column.copy(),
                 temperature=self._temperature.copy(),
                 voltage=self._voltage.copy(),
             )

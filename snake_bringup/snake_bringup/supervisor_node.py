@@ -117,6 +117,7 @@ class SupervisorNode(Node):
         self._end_deadline = float("inf")
         self._start_at: float | None = None  # sim time the settled twin resumes at
         self._start_tries_until: float | None = None
+        self._running_since = float("inf")
         self._recorder_ready = not self.record
         self._recorder_asked = 0.0
 
@@ -310,6 +311,7 @@ class SupervisorNode(Node):
             return
         wheel_x = np.array(self.tracking.x[:10], dtype=float) if self.tracking is not None else None
         self.rules.start(self.now(), wheel_x)
+        self._running_since = time.monotonic()
         self.message = "controller running"
         self.get_logger().info(f"trial started at t = {self.now():.2f} s")
 
@@ -356,8 +358,9 @@ class SupervisorNode(Node):
             return
         silent = time.monotonic() - self.trial.liveness_timeout
         if self.stage is Stage.RUNNING and self.rules.t0 is not None:
-            for name, what in (("motor", "motor states"), ("status", "the controller node")):
-                if self.last_seen.get(name, 0.0) < silent:
+            for name, what in (("motor", "motor states came"), ("status", "controller status came")):
+                # a stream not yet heard from counts from the trial's start, not from the epoch
+                if self.last_seen.get(name, self._running_since) < silent:
                     self.request_abort(f"no {what} for {self.trial.liveness_timeout:.1f} s (node stopped?)")
                     return
 

@@ -77,6 +77,8 @@ class BridgeNode(Node):
         self.publish_diagnostics()
 
     def _on_line(self, raw: bytes, arrival: float) -> None:
+        if not self.context.ok():
+            return  # the serial thread outlived a Ctrl-C by a line: nothing left to publish on
         out = self.core.line(raw, arrival)
         stats = self.core.stats
         if out is not None:

@@ -156,6 +156,8 @@ class BusNode(Node):
             try:
                 self._step()
             except Exception as exc:  # the bus thread must outlive any surprise, and say what it was
+                if not self.context.ok():
+                    break  # Ctrl-C shut rclpy down mid-cycle: main() applies the shutdown torque policy
                 self._lost(f"bus thread error {type(exc).__name__}: {exc}")
                 self.bus._drop_port()
 

@@ -127,7 +127,9 @@ def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
             "software_version": software_version(),
             "started_at": started_at,
         }
-        bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions(trim_cdr=True))
+        # rclpy's serialiser pads only before empty sequences of 8-byte numbers (recording/cdr.py);
+        # every message this loop writes has its arrays filled, so no trimming pass is needed.
+        bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions(trim_cdr=False))
         for topic, type_name in TOPIC_TYPES.items():
             bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
     rec = _Recorder(bag)

@@ -46,6 +46,7 @@ def _nodes(context):
         real_time=arg["real_time"] == "true",
         max_duration=float(arg["max_duration"]),
     )
+    plan.claim_folder()  # a bag is never overwritten: a repeated trial gets a folder of its own
     actions = []
     for spec in plan.nodes(load_config(config_dir)):
         node = Node(package=spec.package, executable=spec.executable, output="screen", parameters=[spec.params])

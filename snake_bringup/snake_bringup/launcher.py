@@ -84,9 +84,21 @@ class TrialPlan:
     def trial_id(self) -> str:
         return trial_id(self.controller, self.case, self.seed)
 
+    run_name: str = ""  # the trial's folder under ``out``; see claim_folder()
+
     @property
     def trial_dir(self) -> Path:
-        return self.out / self.trial_id
+        return self.out / (self.run_name or self.trial_id)
+
+    def claim_folder(self) -> Path:
+        """A folder of its own for this run: a bag is never overwritten, so a repeat gets a suffix."""
+        name, n = self.trial_id, 1
+        while (self.out / name).exists():
+            n += 1
+            name = f"{self.trial_id}-{n}"
+        self.run_name = name
+        self.trial_dir.mkdir(parents=True)
+        return self.trial_dir
 
     def nodes(self, config: SnakeConfig) -> list[NodeSpec]:
         sim = self.hardware == "sim"
@@ -164,6 +176,7 @@ class TrialLauncher:
         self.echo = echo
         self.running: list[Running] = []
         self.interrupted = False
+        self.died: str | None = None
 
     def _spawn(self, spec: NodeSpec, log_dir: Path) -> Running:
         log = log_dir / f"{spec.executable}.log"
@@ -177,7 +190,8 @@ class TrialLauncher:
 
     def run(self) -> TrialResult:
         plan = self.plan
-        plan.trial_dir.mkdir(parents=True, exist_ok=True)
+        if not plan.run_name:
+            plan.claim_folder()
         log_dir = plan.trial_dir / "logs"
         log_dir.mkdir(exist_ok=True)
         wall_start = time.monotonic()
@@ -189,21 +203,24 @@ class TrialLauncher:
             supervisor = self.running[-1]
             sent_interrupt = False
             while supervisor.process.poll() is None:
-                if self.interrupted and not sent_interrupt:
-                    supervisor.process.send_signal(signal.SIGINT)
-                    sent_interrupt = True
                 for r in self.running[:-1]:
                     code = r.process.poll()
-                    if code is not None and not getattr(r, "reported", False):
-                        print(
-                            f"snake trial: {r.spec.executable} exited with code {code} (log: {r.log})", file=sys.stderr
-                        )
-                        r.reported = True  # type: ignore[attr-defined]
+                    if code is not None and self.died is None:
+                        # a node gone before the trial ended: end it now, and say which one went
+                        self.died = f"{r.spec.executable} exited with code {code} (see {r.log})"
+                        print(f"snake trial: {self.died}; ending the trial", file=sys.stderr)
+                if (self.interrupted or self.died) and not sent_interrupt:
+                    supervisor.process.send_signal(signal.SIGINT)
+                    sent_interrupt = True
                 time.sleep(0.1)
         finally:
             self._stop_all()
             signal.signal(signal.SIGINT, previous)
         result_path = plan.trial_dir / "result.json"
+        if result_path.exists() and self.died and not self.interrupted:
+            result = TrialResult.read(plan.trial_dir)
+            result.reason = self.died
+            result.write(plan.trial_dir)
         if not result_path.exists():
             code = self.running[-1].process.returncode if self.running else None
             result = TrialResult(

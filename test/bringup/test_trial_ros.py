@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -189,3 +190,45 @@ def test_ctrl_c_leaves_a_complete_bag_and_says_so(tmp_path: Path, listener: List
     assert counts["/motor_states"] > 10 and counts["/motor_commands"] > 50
     statuses = read_with_rosbags(trial / "bag")["/trial_status"]
     assert statuses[-1].outcome == "aborted" and "SIGINT" in statuses[-1].reason
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Child processes of ``pid`` and their command lines, from /proc."""
+    found = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            if int(fields[1]) == pid:
+                child = int(stat.parent.name)
+                found[child] = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError, IndexError):
+            continue
+    return found
+
+
+def test_a_node_that_dies_ends_the_trial_safely_and_says_which(tmp_path: Path, listener: Listener) -> None:
+    from snake_msgs.msg import TrialStatus
+
+    proc = subprocess.Popen(
+        [SNAKE, "trial", "--controller", "P+HC", "--case", "i", "--out", str(tmp_path), "--no-picture"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while TrialStatus.PHASE_RUNNING not in listener.phases and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert TrialStatus.PHASE_RUNNING in listener.phases, "the trial never started"
+        time.sleep(1.0)
+        victim = next(pid for pid, cmd in _children(proc.pid).items() if "controller_node" in cmd)
+        os.kill(victim, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, out
+    result = json.loads((tmp_path / "P+HC_i_s0000" / "result.json").read_text())
+    assert result["outcome"] == "aborted"
+    assert "controller_node exited with code -9" in result["reason"]
+    assert read_with_mcap(tmp_path / "P+HC_i_s0000" / "bag")["/motor_states"] > 10  # closed and complete

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 
 from snake_bringup.commands import trial
@@ -17,6 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    # the demo folder holds the latest demo only; `snake trial` itself never overwrites a trial
+    previous = args.out / f"{args.controller}_{args.case}_s0000"
+    if previous.is_dir() and (previous / "result.json").is_file():
+        shutil.rmtree(previous)
     parser = argparse.ArgumentParser()
     trial.add_arguments(parser)
     trial_args = parser.parse_args(

@@ -58,6 +58,7 @@ def main(args: argparse.Namespace) -> int:
         real_time=args.real_time,
         max_duration=args.max_duration,
     )
+    plan.claim_folder()
     print(
         f"snake trial: {plan.trial_id} on the {'twin' if args.hardware == 'sim' else 'robot'}, writing {plan.trial_dir}"
     )

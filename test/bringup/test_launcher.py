@@ -1,0 +1,43 @@
+"""The trial plan: which nodes start with which parameters, and a folder of its own for every run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from snake_bringup.launcher import NodeSpec, TrialPlan
+from snake_core.config import load_config
+
+
+def test_twin_trial_nodes_and_parameters(tmp_path: Path) -> None:
+    plan = TrialPlan("P+BC(A)", "v", seed=7, out=tmp_path)
+    plan.claim_folder()
+    specs = {s.executable: s.params for s in plan.nodes(load_config())}
+    assert list(specs) == ["recorder_node", "mock_hardware_node", "controller_node", "supervisor_node"]
+    assert specs["mock_hardware_node"]["lockstep"] is True and specs["mock_hardware_node"]["auto_start"] is False
+    assert specs["mock_hardware_node"]["use_sim_time"] is False  # the twin is the clock
+    assert all(specs[n]["use_sim_time"] is True for n in ("recorder_node", "controller_node", "supervisor_node"))
+    assert specs["supervisor_node"]["start"] == "settle" and specs["supervisor_node"]["trial_dir"] == str(
+        tmp_path / "P+BC(A)_v_s0007"
+    )
+    meta = json.loads(str(specs["recorder_node"]["metadata"]))
+    assert meta["controller"] == "P+BC(A)" and meta["seed"] == 7 and meta["config_digest"] == load_config().digest()
+
+
+def test_robot_trial_climbs_by_default(tmp_path: Path) -> None:
+    specs = {s.executable: s.params for s in TrialPlan("P", "i", hardware="real", out=tmp_path).nodes(load_config())}
+    assert "dynamixel_bus_node" in specs and "fsr_imu_bridge_node" in specs and "mock_hardware_node" not in specs
+    assert specs["supervisor_node"]["start"] == "climb" and specs["controller_node"]["use_sim_time"] is False
+
+
+def test_a_repeated_trial_gets_its_own_folder(tmp_path: Path) -> None:
+    first = TrialPlan("P", "i", out=tmp_path).claim_folder()
+    second = TrialPlan("P", "i", out=tmp_path).claim_folder()
+    third = TrialPlan("P", "i", out=tmp_path).claim_folder()
+    assert [first.name, second.name, third.name] == ["P_i_s0000", "P_i_s0000-2", "P_i_s0000-3"]
+
+
+def test_node_arguments_are_ros_parameters() -> None:
+    argv = NodeSpec("snake_bringup", "supervisor_node", {"a": True, "b": 1.5, "c": "x y"}).argv()
+    assert argv[0].endswith("supervisor_node") and argv[1] == "--ros-args"
+    assert argv[2:] == ["-p", "a:=true", "-p", "b:=1.5", "-p", "c:=x y"]

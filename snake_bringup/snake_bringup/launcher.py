@@ -9,6 +9,8 @@ recorder next (so the bag closes complete), and the hardware side last.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import os
 import shutil
@@ -23,6 +25,17 @@ from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc
 from snake_core.config import SnakeConfig
 
 STOP_TIMEOUT = 10.0  # s a node gets to exit after SIGINT before it is killed
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a child gets when its parent dies
+
+
+def _interrupt_when_orphaned() -> None:
+    """In the child, before exec: if the launcher dies (even by SIGKILL), the node gets SIGINT and stops.
+
+    The nodes run in their own session so that Ctrl-C reaches the launcher alone; without this a
+    killed launcher would leave them running (a twin spinning a core forever).
+    """
+    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGINT)
 
 
 class LaunchError(Exception):
@@ -184,7 +197,12 @@ class TrialLauncher:
         env = dict(os.environ)
         env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
         process = subprocess.Popen(
-            spec.argv(), stdout=handle, stderr=subprocess.STDOUT, start_new_session=True, env=env
+            spec.argv(),
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env=env,
+            preexec_fn=_interrupt_when_orphaned if sys.platform.startswith("linux") else None,  # noqa: PLW1509
         )
         return Running(spec, process, log)
 
@@ -196,6 +214,8 @@ class TrialLauncher:
         log_dir.mkdir(exist_ok=True)
         wall_start = time.monotonic()
         previous = signal.signal(signal.SIGINT, self._on_sigint)
+        # a terminated launcher ends the trial the same way as Ctrl-C
+        previous_term = signal.signal(signal.SIGTERM, self._on_sigint)
         try:
             for spec in plan.nodes(self.config):
                 self.running.append(self._spawn(spec, log_dir))
@@ -216,6 +236,7 @@ class TrialLauncher:
         finally:
             self._stop_all()
             signal.signal(signal.SIGINT, previous)
+            signal.signal(signal.SIGTERM, previous_term)
         result_path = plan.trial_dir / "result.json"
         if result_path.exists() and self.died and not self.interrupted:
             result = TrialResult.read(plan.trial_dir)

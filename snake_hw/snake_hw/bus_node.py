@@ -7,6 +7,7 @@ import math
 import statistics
 import threading
 import time
+import traceback
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -158,6 +159,8 @@ class BusNode(Node):
             except Exception as exc:  # the bus thread must outlive any surprise, and say what it was
                 if not self.context.ok():
                     break  # Ctrl-C shut rclpy down mid-cycle: main() applies the shutdown torque policy
+                # an unexpected error is a bug: keep where it happened in the log, not just its name
+                self.get_logger().error(traceback.format_exc(limit=6))
                 self._lost(f"bus thread error {type(exc).__name__}: {exc}")
                 self.bus._drop_port()
 

@@ -232,3 +232,40 @@ def test_a_node_that_dies_ends_the_trial_safely_and_says_which(tmp_path: Path, l
     assert result["outcome"] == "aborted"
     assert "controller_node exited with code -9" in result["reason"]
     assert read_with_mcap(tmp_path / "P+HC_i_s0000" / "bag")["/motor_states"] > 10  # closed and complete
+
+
+def test_a_killed_launcher_takes_its_nodes_with_it(tmp_path: Path, listener: Listener) -> None:
+    from snake_msgs.msg import TrialStatus
+
+    proc = subprocess.Popen(
+        [SNAKE, "trial", "--controller", "P", "--case", "i", "--out", str(tmp_path), "--no-picture"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while TrialStatus.PHASE_RUNNING not in listener.phases and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert TrialStatus.PHASE_RUNNING in listener.phases, "the trial never started"
+        nodes = _children(proc.pid)
+        assert len(nodes) == 4, nodes
+        proc.kill()  # SIGKILL: the launcher gets no chance to stop anything itself
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 20
+        while (
+            any(
+                Path(f"/proc/{pid}/stat").exists() and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+                for pid in nodes
+            )
+            and time.monotonic() < deadline
+        ):
+            time.sleep(0.2)
+        alive = [
+            cmd
+            for pid, cmd in nodes.items()
+            if Path(f"/proc/{pid}/stat").exists() and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+        ]
+        assert not alive, f"orphaned nodes still running: {alive}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()

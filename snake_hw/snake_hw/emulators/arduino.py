@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,14 +10,14 @@ from pathlib import Path
 from snake_core.fsr import voltage_from_force
 from snake_core.kinematics import quaternion_from_imu_pitch
 from snake_hw.bridge.protocol import N_FSR, Sample, format_line
-from snake_hw.emulators.pty_device import PtyDevice, PtyError
+from snake_hw.emulators.pty_device import EmulatedDevice, PtyError
 
 
 class BoardError(Exception):
     """An FSR index outside 1..20 was given to the emulator."""
 
 
-class ArduinoBoard:
+class ArduinoBoard(EmulatedDevice):
     """Loads per FSR (N) become divider voltages through each sensor's true fit; faults are injected per line."""
 
     def __init__(
@@ -29,7 +28,7 @@ class ArduinoBoard:
         r_m: float = 10_000.0,
         rate: float = 23.0,
     ) -> None:
-        self.device = PtyDevice(path)
+        super().__init__(path, "arduino-emulator")
         self.fits = list(fits)
         self.v_ref = v_ref
         self.r_m = r_m
@@ -38,33 +37,11 @@ class ArduinoBoard:
         self.quaternion = quaternion_from_imu_pitch(math.pi - math.radians(15.0))
         self.sequence = 0
         self.sent = 0
-        self.lock = threading.Lock()
         self.garbage_next = b""
         self.cut_next = False
         self.bad_checksum_next = False
         self.skip_next = 0
         self.t0 = time.monotonic()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="arduino-emulator", daemon=True)
-
-    @property
-    def path(self) -> Path:
-        return self.device.path
-
-    def start(self) -> ArduinoBoard:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.device.close()
-
-    def __enter__(self) -> ArduinoBoard:
-        return self.start()
-
-    def __exit__(self, *_exc: object) -> None:
-        self.stop()
 
     def set_load(self, fsr: int, newtons: float) -> None:
         """The force (N) on FSR ``fsr`` (1..20)."""
@@ -81,14 +58,6 @@ class ArduinoBoard:
         return tuple(
             voltage_from_force(f, k, b, self.v_ref, self.r_m) for f, (k, b) in zip(self.loads, self.fits, strict=True)
         )
-
-    def pull_cable(self) -> None:
-        with self.lock:
-            self.device.pull()
-
-    def plug_cable(self) -> None:
-        with self.lock:
-            self.device.plug()
 
     def _run(self) -> None:
         next_time = time.monotonic()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -29,7 +28,7 @@ from snake_hw.dynamixel.protocol import (
     encode_status,
     take_packet,
 )
-from snake_hw.emulators.pty_device import PtyDevice, PtyError
+from snake_hw.emulators.pty_device import EmulatedDevice, PtyError
 
 ERR_RESULT_FAIL = 1
 ERR_INSTRUCTION = 2
@@ -139,18 +138,15 @@ class EmulatedServo:
         self._publish(current)
 
 
-class DynamixelChain:
+class DynamixelChain(EmulatedDevice):
     """Servos on one RS485 bus behind an emulated U2D2 at ``path``."""
 
     def __init__(self, path: Path, servos: list[EmulatedServo]) -> None:
-        self.device = PtyDevice(path)
+        super().__init__(path, "dynamixel-emulator")
         self.servos = {s.id: s for s in servos}
         self.order = [s.id for s in servos]
         self.counts: Counter[str] = Counter()
         self.garbage_next = False
-        self.lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="dynamixel-emulator", daemon=True)
 
     @classmethod
     def for_config(cls, path: Path, ids: list[int], wheel_id: int, firmware: int = 48) -> DynamixelChain:
@@ -158,37 +154,10 @@ class DynamixelChain:
         servos.append(EmulatedServo(wheel_id, model=1030, firmware=firmware))
         return cls(path, servos)
 
-    @property
-    def path(self) -> Path:
-        return self.device.path
-
-    def start(self) -> DynamixelChain:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.device.close()
-
-    def __enter__(self) -> DynamixelChain:
-        return self.start()
-
-    def __exit__(self, *_exc: object) -> None:
-        self.stop()
-
     def servo(self, sid: int) -> EmulatedServo:
         if sid not in self.servos:
             raise EmulatorError(f"no emulated servo with ID {sid}; the chain has {sorted(self.servos)}")
         return self.servos[sid]
-
-    def pull_cable(self) -> None:
-        with self.lock:
-            self.device.pull()
-
-    def plug_cable(self) -> None:
-        with self.lock:
-            self.device.plug()
 
     # ------------------------------------------------------------------ the loop
 

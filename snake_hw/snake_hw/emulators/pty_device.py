@@ -5,8 +5,10 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import threading
 import tty
 from pathlib import Path
+from typing import Self
 
 
 class PtyError(Exception):
@@ -87,3 +89,43 @@ class PtyDevice:
 
     def close(self) -> None:
         self.pull()
+
+
+class EmulatedDevice:
+    """A device behind a PtyDevice, served by its own thread; subclasses write ``_run``."""
+
+    def __init__(self, path: Path, thread_name: str) -> None:
+        self.device = PtyDevice(path)
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=thread_name, daemon=True)
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+    @property
+    def path(self) -> Path:
+        return self.device.path
+
+    def start(self) -> Self:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.device.close()
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stop()
+
+    def pull_cable(self) -> None:
+        with self.lock:
+            self.device.pull()
+
+    def plug_cable(self) -> None:
+        with self.lock:
+            self.device.plug()

@@ -40,6 +40,8 @@ from snake_msgs.srv import SetTorque
 END_SERVICE_TIMEOUT = 3.0  # s, wall clock
 # How long the supervisor keeps asking a controller that is not ready yet to start.
 START_RETRY = 5.0  # s, wall clock
+# A wall tick later than this after the previous one means the supervisor itself was starved of CPU.
+WATCH_GAP = 0.5  # s
 
 
 class Stage(Enum):
@@ -118,6 +120,8 @@ class SupervisorNode(Node):
         self._start_at: float | None = None  # sim time the settled twin resumes at
         self._start_tries_until: float | None = None
         self._running_since = float("inf")
+        self._last_watch = time.monotonic()
+        self._watch_from = 0.0
         self._recorder_ready = not self.record
         self._recorder_asked = 0.0
 
@@ -356,7 +360,15 @@ class SupervisorNode(Node):
             if self.stage is Stage.ENDING and time.monotonic() > self._end_deadline:
                 self._finish()
             return
-        silent = time.monotonic() - self.trial.liveness_timeout
+        now = time.monotonic()
+        if now - self._last_watch > WATCH_GAP:
+            # this node itself did not run for a while (a loaded machine): the messages it has not yet
+            # taken are not a silent node, so let the backlog drain before judging anyone
+            self._watch_from = now + WATCH_GAP
+        self._last_watch = now
+        if now < self._watch_from:
+            return
+        silent = now - self.trial.liveness_timeout
         if self.stage is Stage.RUNNING and self.rules.t0 is not None:
             for name, what in (("motor", "motor states came"), ("status", "controller status came")):
                 # a stream not yet heard from counts from the trial's start, not from the epoch

@@ -11,12 +11,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from snake_core.config.robot import N_LINKS, N_PITCH, N_WHEELS
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-N_PITCH = 10
-N_WHEELS = 10
-N_LINKS = 11
 
 SNAKE_TYPES = (
     "ContactForces",
@@ -204,26 +203,23 @@ def _motors(msgs: list[Any], col: _Collector) -> MotorSeries:
     return MotorSeries(t, pos, cur, volt, err)
 
 
-def _forces(msgs: list[Any]) -> ForceSeries:
-    n = len(msgs)
-    t = np.empty(n)
-    f = _fill(n, N_WHEELS)
+def _rows(msgs: list[Any], field: str, width: int) -> tuple[FloatArray, FloatArray]:
+    """Stamps and one array field per message, NaN-padded to ``width`` columns."""
+    t = np.empty(len(msgs))
+    out = _fill(len(msgs), width)
     for r, m in enumerate(msgs):
         t[r] = _stamp(m)
-        vals = np.asarray(m.force, dtype=float)[:N_WHEELS]
-        f[r, : vals.size] = vals
-    return ForceSeries(t, f)
+        vals = np.asarray(getattr(m, field), dtype=float)[:width]
+        out[r, : vals.size] = vals
+    return t, out
+
+
+def _forces(msgs: list[Any]) -> ForceSeries:
+    return ForceSeries(*_rows(msgs, "force", N_WHEELS))
 
 
 def _pitches(msgs: list[Any]) -> PitchSeries:
-    n = len(msgs)
-    t = np.empty(n)
-    p = _fill(n, N_LINKS)
-    for r, m in enumerate(msgs):
-        t[r] = _stamp(m)
-        vals = np.asarray(m.pitch, dtype=float)[:N_LINKS]
-        p[r, : vals.size] = vals
-    return PitchSeries(t, p)
+    return PitchSeries(*_rows(msgs, "pitch", N_LINKS))
 
 
 def _tracking(msgs: list[Any], col: _Collector) -> TrackingSeries:

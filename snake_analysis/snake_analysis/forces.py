@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from snake_analysis.bag import N_WHEELS
 from snake_analysis.timeline import Frames
+from snake_core.config.robot import N_WHEELS
 from snake_core.profile import Profile
 
 FloatArray = NDArray[np.float64]

@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats as sps
 
-from snake_analysis.bag import N_WHEELS
 from snake_analysis.forces import ReactionForces, moving_average
 from snake_analysis.timeline import Frames
+from snake_core.config.robot import N_WHEELS
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

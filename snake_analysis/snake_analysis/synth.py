@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from snake_analysis.bag import N_LINKS, N_PITCH, N_WHEELS, snake_typestore
+from snake_analysis.bag import snake_typestore
+from snake_core.config.robot import N_LINKS, N_PITCH, N_WHEELS
 
 FloatArray = NDArray[np.float64]
 TimeFn = Callable[[float], FloatArray]

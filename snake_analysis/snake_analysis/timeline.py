@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from snake_analysis.bag import N_LINKS, N_PITCH, N_WHEELS, BagData
+from snake_analysis.bag import BagData
+from snake_core.config.robot import N_LINKS, N_PITCH, N_WHEELS
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -37,8 +37,8 @@ def run(args: argparse.Namespace) -> Figures:
     from snake_core.config import load_config
     from snake_core.kinematics import quaternion_from_imu_pitch
     from snake_core.signals import ContactReadings, ImuReading, MotorReadings
-    from snake_hw import msgconv, topics
     from snake_msgs.msg import ContactForces, ControllerStatus, MotorCommand, MotorStates
+    from snake_ros import msgconv, topics
 
     config = load_config()
     duration = 10.0 if args.quick else 60.0

@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> Figures:
     from rosgraph_msgs.msg import Clock
 
     from snake_bringup.recording.repair import scan
-    from snake_hw.topics import DATA_QOS
+    from snake_ros.topics import DATA_QOS
 
     sim_seconds = 60.0 if args.quick else args.sim_seconds
     steps = round(sim_seconds / DT)

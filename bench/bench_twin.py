@@ -53,9 +53,9 @@ def bench_lockstep(duration: float) -> tuple[float, int]:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from snake_hw import msgconv, topics
     from snake_hw.mock_hardware_node import MockHardware
     from snake_msgs.msg import ControllerStatus, MotorCommand, MotorStates
+    from snake_ros import msgconv, topics
 
     config = load_config()
     context = Context()

@@ -15,6 +15,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>snake_msgs</exec_depend>
   <exec_depend>snake_core</exec_depend>
+  <exec_depend>snake_ros</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -10,6 +10,7 @@ PACKAGES = [
     "snake_robot",
     "snake_msgs",
     "snake_core",
+    "snake_ros",
     "snake_hw",
     "snake_controllers",
     "snake_analysis",

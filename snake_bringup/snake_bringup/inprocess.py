@@ -26,11 +26,11 @@ from snake_bringup.twinclimb import TwinClimbError, climb_on_twin
 from snake_controllers.base import ControllerError, build_controller
 from snake_controllers.observation import ObservationBuilder
 from snake_core.config import SnakeConfig
-from snake_hw import msgconv, topics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import ControllerStatus, TerrainProfile, TrialStatus
+from snake_ros import msgconv, topics
 
-# The QoS every publisher of the trial graph offers (snake_hw.topics.DATA_QOS), as recorded in bags.
+# The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
 LATCHED_QOS = QosProfile(history="keep_last", depth=1, reliability="reliable", durability="transient_local")
 

@@ -28,7 +28,7 @@ from snake_bringup.recording.bagwriter import BagOptions, BagSummary, BagWriter,
 from snake_bringup.recording.msgdefs import MessageDefinitions, MsgDefError
 from snake_bringup.recording.qos import QosProfile as BagQos
 from snake_bringup.recording.recorder import RecorderCounts, ThreadedRecorder
-from snake_hw.topics import DATA_QOS, DIAGNOSTICS
+from snake_ros.topics import DATA_QOS, DIAGNOSTICS
 
 EXCLUDED = ("/rosout", "/parameter_events")
 # The subscription keeps at least this many samples per topic: DDS acknowledges a sample once it is

@@ -24,7 +24,6 @@ from snake_bringup.rules import ABORTED, Ending, Snapshot, TrialRules
 from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc_now
 from snake_core.config import CASE_NAMES, load_config
 from snake_core.terrain import Terrain
-from snake_hw import msgconv, topics
 from snake_msgs.msg import (
     ContactForces,
     ControllerStatus,
@@ -35,6 +34,7 @@ from snake_msgs.msg import (
     WheelTracking,
 )
 from snake_msgs.srv import SetTorque
+from snake_ros import msgconv, topics
 
 # How long the end sequence may wait for each service before giving up on it.
 END_SERVICE_TIMEOUT = 3.0  # s, wall clock

@@ -19,8 +19,8 @@ from snake_controllers import registry
 from snake_controllers.base import Command, Controller, build_controller
 from snake_controllers.observation import CONTACT, IMU, MOTORS, Observation, ObservationBuilder
 from snake_core.config import ConfigError, load_config
-from snake_hw import msgconv, topics
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates
+from snake_ros import msgconv, topics
 
 _SENSOR_NAMES = {MOTORS: "motor states", CONTACT: "contact forces", IMU: "IMU"}
 

@@ -13,11 +13,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from snake_core.config import ConfigError, load_config
-from snake_hw import topics
 from snake_hw.bridge.core import BridgeCore
 from snake_hw.bridge.reader import SerialLineReader
-from snake_hw.msgconv import contact_to_msg, header, imu_to_msg, link_pitches_to_msg
 from snake_msgs.msg import ContactForces, LinkPitches, MotorStates
+from snake_ros import topics
+from snake_ros.msgconv import contact_to_msg, header, imu_to_msg, link_pitches_to_msg
 
 PITCH_NAMES = tuple(f"pitch_{j}" for j in range(1, 11))
 

@@ -22,12 +22,12 @@ from rclpy.node import Node
 
 from snake_core.config import ConfigError, load_config
 from snake_core.signals import JointCommand
-from snake_hw import topics
 from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.client import BusError, DynamixelBus, wire_bytes_per_cycle
-from snake_hw.msgconv import command_from_msg, header, motor_states_to_msg
 from snake_msgs.msg import MotorCommand, MotorStates
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+from snake_ros import topics
+from snake_ros.msgconv import command_from_msg, header, motor_states_to_msg
 
 LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 

@@ -20,10 +20,10 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from snake_core.config import ConfigError, SnakeConfig, load_config
-from snake_hw import msgconv, topics
 from snake_hw.twin import Twin, TwinError
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+from snake_ros import msgconv, topics
 
 SRV_SETTLE = "/twin/settle"
 # Stamps go through integer nanoseconds; a command "at t" may come back a nanosecond early.

@@ -134,7 +134,7 @@ class TrialGraph:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
-        from snake_hw.topics import DATA_QOS
+        from snake_ros.topics import DATA_QOS
 
         for topic in self.topics:
             self.pubs[topic] = self.node.create_publisher(type(make(topic, 0, 0.0)), topic, DATA_QOS)
@@ -264,8 +264,8 @@ def call_trigger(node: Any, name: str, timeout: float = 20.0) -> Any:
 def test_full_rate_sim_trial_is_recorded_whole(node: Any, tmp_path: Path) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from snake_hw.topics import LATCHED_QOS
     from snake_msgs.msg import TerrainProfile
+    from snake_ros.topics import LATCHED_QOS
 
     terrain_pub = node.create_publisher(TerrainProfile, "/terrain", LATCHED_QOS)
     terrain = TerrainProfile(case_name="i", x=[0.0, 0.5, 1.0], z=[0.0, 0.087, 0.0], finish_x=1.4)

@@ -38,8 +38,8 @@ class Listener:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
-        from snake_hw import topics
         from snake_msgs.msg import MotorCommand, MotorStates, TrialStatus
+        from snake_ros import topics
 
         self.context = Context()
         rclpy.init(context=self.context)

@@ -26,8 +26,8 @@ class Rig:
         from std_srvs.srv import Trigger
 
         from snake_controllers.controller_node import ControllerNode
-        from snake_hw import topics
         from snake_msgs.msg import ContactForces, ControllerStatus, MotorCommand, MotorStates
+        from snake_ros import topics
 
         overrides = [Parameter(k, value=v) for k, v in params.items()]
         self.node = ControllerNode(context=context, parameter_overrides=overrides)
@@ -58,7 +58,7 @@ class Rig:
     def publish_sensors(self) -> None:
         from snake_core.kinematics import imu_pitch_from_link, quaternion_from_imu_pitch
         from snake_core.signals import ContactReadings, ImuReading, MotorReadings
-        from snake_hw import msgconv
+        from snake_ros import msgconv
 
         t = self.now()
         names = tuple(f"pitch_{j}" for j in range(1, 11)) + tuple(f"yaw_{j}" for j in range(1, 10))
@@ -189,7 +189,7 @@ def test_node_ticks_on_simulated_clock(rig: Any) -> None:
     from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
 
-    from snake_hw import msgconv
+    from snake_ros import msgconv
 
     r = rig(controller="P", use_sim_time=True)
     clock_pub = r.io.create_publisher(Clock, "/clock", QoSProfile(depth=10))

@@ -26,8 +26,8 @@ class Listener:
         from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import Imu
 
-        from snake_hw import topics
         from snake_msgs.msg import ContactForces, LinkPitches, MotorCommand, MotorStates
+        from snake_ros import topics
 
         self.node = rclpy.create_node("hw_test_listener", context=context)
         self.lock = threading.Lock()

@@ -19,11 +19,11 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from snake_core.config import load_config
-from snake_hw import msgconv, topics
 from snake_hw.mock_hardware_node import SRV_SETTLE, MockHardware
 from snake_hw.twin import Twin
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
+from snake_ros import msgconv, topics
 
 pytestmark = pytest.mark.ros
 

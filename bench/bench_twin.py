@@ -1,10 +1,12 @@
-"""Real-time factor of the MuJoCo twin: a 100 s trial in-process, and through the mock node in lockstep."""
+"""The twin as users run it: a recorded in-process trial of each controller next to its physics floor, and the lockstep node."""
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -13,36 +15,60 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import Figures, figure, main
+from _floor import capture, replay
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 
-from snake_core.config import load_config
-from snake_core.signals import MODE_POSITION, JointCommand
+from snake_bringup.inprocess import TrialSpec, run_trial
+from snake_core.config import SnakeConfig, load_config
+from snake_core.signals import MODE_POSITION
 from snake_hw.twin import Twin
+
+# The controllers issue 14 judges (the P+BC family shares one fit; P+HC+AP (A) and (B) one loop).
+CONTROLLERS = ("P", "P+HC", "P+HC+AP(A)", "P+BC(A)")
+GOALS = {"P": 0.6, "P+HC": 0.6, "P+HC+AP(A)": 0.6, "P+BC(A)": 0.4}
 
 
 def wave_goals(shape: np.ndarray, t: float) -> np.ndarray:
-    """A stand-in controller: a small travelling wave on joints 1..9 around the initial shape (cheap)."""
+    """A stand-in controller for the lockstep figure: a small travelling wave on joints 1..9 (cheap)."""
     return shape[:9] + 0.1 * np.sin(2.0 * np.pi * 0.2 * t - 0.6 * np.arange(9))
 
 
-def bench_inprocess(duration: float) -> tuple[float, float, int]:
+def _trial(config: SnakeConfig, controller: str, case: str, out: Path, max_duration: float, n: int) -> float:
+    """Wall seconds of one recorded in-process trial, exactly as `snake campaign` runs it."""
+    spec = TrialSpec(controller, case, 0, out / f"run{n}", max_duration=max_duration, record=True)
+    start = time.perf_counter()
+    run_trial(spec, config)
+    return time.perf_counter() - start
+
+
+def bench_trials(controllers: tuple[str, ...], case: str, max_duration: float, repeats: int) -> Figures:
     config = load_config()
-    twin = Twin(config, "i", seed=0)
-    shape = twin.start()
-    twin.read()
-    names = config.robot.pitch_names[:9]
-    modes = np.full(9, MODE_POSITION, dtype=np.uint8)
-    period = 1.0 / config.controllers.rate
-    steps = round(duration / period)
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    for _ in range(steps):
-        twin.write(JointCommand(twin.time, names, modes, wave_goals(shape, twin.time)))
-        twin.step(period)
-        twin.read()
-    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    return duration / wall, duration / cpu, twin.stalls
+    figures: Figures = {}
+    with tempfile.TemporaryDirectory(prefix="bench_twin_") as tmp:
+        out = Path(tmp)
+        for name in controllers:
+            cap = capture(
+                lambda name=name: run_trial(  # type: ignore[misc]
+                    TrialSpec(name, case, 0, out / "capture", max_duration=max_duration, record=True), config
+                )
+            )
+            trials, floors, same = [], [], True
+            for n in range(repeats):  # interleaved, so both see the same load
+                trials.append(_trial(config, name, case, out / name, max_duration, n))
+                wall, bitwise = replay(cap)
+                floors.append(wall)
+                same = same and bitwise
+            sim = cap.sim_seconds
+            trial_rtf, floor_rtf = sim / statistics.median(trials), sim / statistics.median(floors)
+            key = f"twin.trial.{name}.case_{case}"
+            figures[f"{key}.rtf"] = figure(
+                trial_rtf, "x", f"ratio >= {GOALS.get(name, 0.6)}", floor=floor_rtf, ratio=trial_rtf / floor_rtf
+            )
+            figures[f"{key}.sim_seconds"] = figure(sim, "s")
+            figures[f"{key}.floor_bitwise"] = figure(float(same), "bool", "1")
+    return figures
 
 
 def bench_lockstep(duration: float) -> tuple[float, int]:
@@ -105,18 +131,20 @@ def bench_lockstep(duration: float) -> tuple[float, int]:
 
 
 def run(args: argparse.Namespace) -> Figures:
-    duration = 10.0 if args.quick else 100.0
-    rtf, rtf_cpu, stalls = bench_inprocess(duration)
-    lock_duration = 5.0 if args.quick else 20.0
-    lock_rtf, timeouts = bench_lockstep(lock_duration)
-    return {
-        "twin.inprocess.rtf": figure(rtf, "x", ">= 100"),
-        "twin.inprocess.rtf_cpu": figure(rtf_cpu, "x", ">= 100"),
-        "twin.inprocess.stalls": figure(stalls, "trips"),
-        "twin.lockstep.rtf": figure(lock_rtf, "x"),
-        "twin.lockstep.timeouts": figure(timeouts, "periods", "0"),
-    }
+    controllers = tuple(args.controllers.split(",")) if args.controllers else CONTROLLERS
+    figures = bench_trials(controllers, "i", 20.0 if args.quick else 0.0, 1 if args.quick else args.repeats)
+    if not args.no_lockstep:
+        lock_rtf, timeouts = bench_lockstep(5.0 if args.quick else 20.0)
+        figures["twin.lockstep.rtf"] = figure(lock_rtf, "x")
+        figures["twin.lockstep.timeouts"] = figure(timeouts, "periods", "0")
+    return figures
+
+
+def extra(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controllers", default="", help="comma-separated (default: " + ",".join(CONTROLLERS) + ")")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved trial/floor pairs per controller")
+    parser.add_argument("--no-lockstep", action="store_true", help="skip the ROS lockstep figure")
 
 
 if __name__ == "__main__":
-    main(run, __doc__ or "")
+    main(run, __doc__ or "", extra)

@@ -24,19 +24,39 @@ def main() -> int:
     results_path = HERE / "results.json"
     if only and results_path.exists():
         results = json.loads(results_path.read_text())
+    sys.path.insert(0, str(HERE))
+    from _common import machine
+
     failed = []
+    runs: dict[str, object] = {}
     for script in scripts:
         print(f"== {script.name}", flush=True)
         with tempfile.NamedTemporaryFile(suffix=".json") as out:
             start = time.monotonic()
+            load_before = os.getloadavg()
             proc = subprocess.run([sys.executable, str(script), "--json", out.name], check=False)
             took = time.monotonic() - start
+            runs[script.stem] = {
+                "seconds": round(took, 1),
+                "loadavg_before": [round(x, 2) for x in load_before],
+                "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+                "ok": proc.returncode == 0,
+            }
             if proc.returncode != 0:
                 failed.append(script.name)
                 print(f"   {script.name} failed with exit code {proc.returncode}")
                 continue
             results.update(json.loads(Path(out.name).read_text() or "{}"))
             print(f"   ({took:.1f} s)")
+    # The machine and its load: on a shared machine the ratios (same run, same load) are the figures
+    # to compare; absolute times say how busy it was.
+    earlier = results.get("_machine", {})
+    earlier_runs = earlier.get("runs", {}) if isinstance(earlier, dict) else {}
+    results["_machine"] = {
+        **machine(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "runs": {**earlier_runs, **runs},
+    }
     results_path.write_text(json.dumps(dict(sorted(results.items())), indent=1) + "\n")
     print(f"wrote {len(results)} figures to {results_path}")
     return 1 if failed else 0

@@ -130,10 +130,9 @@ def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
         # rclpy's serialiser pads only before empty sequences of 8-byte numbers (recording/cdr.py);
         # every message this loop writes has its arrays filled, so no trimming pass is needed.
         # Chunks close by size (512 KiB) or every 5 s of wall time: a campaign trial killed midway is run
-        # again anyway (resume), so it needs no second-by-second durability, and each close costs an fsync.
-        bag = BagWriter(
-            spec.trial_dir / "bag", custom_data=metadata, options=BagOptions(trim_cdr=False, chunk_period=5.0)
-        )
+        # again anyway (resume), so it needs no second-by-second durability: fsync and metadata.yaml every 5 s
+        # and at close, not per chunk.
+        bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions.batch())
         for topic, type_name in TOPIC_TYPES.items():
             bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
     rec = _Recorder(bag)

@@ -264,3 +264,33 @@ def test_repair_refuses_what_is_not_an_mcap(tmp_path: Path) -> None:
     (bag / "bag_0.mcap").write_bytes(b"not an mcap file at all")
     with pytest.raises(RepairError, match="not an MCAP file"):
         repair(bag)
+
+
+def test_batch_bags_sync_on_their_timer_and_at_close(tmp_path: Path) -> None:
+    wall = FakeWall()
+    bag = tmp_path / "bag"
+    options = BagOptions(trim_cdr=True, chunk_size=1, chunk_period=1.0, sync_period=5.0, wall_clock=wall)
+    w = BagWriter(bag, TRIAL, options)
+    w.add_topic("/imu", "sensor_msgs/msg/Imu")
+    for i in range(3):  # each message closes a chunk (chunk_size 1 byte), none is synced yet
+        w.write("/imu", serialize_message(imu(i)), i)
+    assert w.summary().chunks == 3
+    assert not (bag / "metadata.yaml").exists()
+    wall.t = 5.5
+    assert w.poll()  # the timer: closed chunks reach the disk and metadata.yaml says so
+    assert read_info(bag).message_count == 3
+    w.write("/imu", serialize_message(imu(3)), 3)
+    assert read_info(bag).message_count == 3
+    w.close()
+    assert read_info(bag).message_count == 4
+    with AnyReader([bag]) as reader:
+        assert sum(1 for _ in reader.messages()) == 4
+
+
+def test_metadata_yaml_text_is_the_pure_python_dumpers(tmp_path: Path) -> None:
+    w = write_bag(tmp_path / "bag", 3)
+    info = w.info()
+    w.close()
+    plain = yaml.dump({"rosbag2_bagfile_information": info.to_dict()}, Dumper=yaml.SafeDumper, sort_keys=False)
+    assert info.dumps() == plain
+    assert info.serialized() == yaml.dump(info.to_dict(), Dumper=yaml.SafeDumper, sort_keys=False).strip()

@@ -89,11 +89,11 @@ class BagInfo:
 
     def dumps(self) -> str:
         """metadata.yaml's text."""
-        return str(yaml.safe_dump({"rosbag2_bagfile_information": self.to_dict()}, sort_keys=False))
+        return _dump({"rosbag2_bagfile_information": self.to_dict()})
 
     def serialized(self) -> str:
         """The text the MCAP `rosbag2` metadata record holds under `serialized_metadata`."""
-        return str(yaml.safe_dump(self.to_dict(), sort_keys=False)).strip()
+        return _dump(self.to_dict()).strip()
 
     def write(self, bag_dir: Path) -> Path:
         """Replace bag_dir/metadata.yaml atomically, so a crash leaves the old or the new file, never half."""
@@ -106,6 +106,14 @@ class BagInfo:
         os.replace(tmp, path)
         _fsync_dir(path.parent)
         return path
+
+
+# libyaml's emitter writes the same text as the pure-Python one, five times faster (it runs per chunk).
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _dump(data: Mapping[str, Any]) -> str:
+    return str(yaml.dump(data, Dumper=_DUMPER, sort_keys=False))
 
 
 def _fsync_dir(path: Path) -> None:

@@ -23,6 +23,9 @@ TRIAL_METADATA = "trial"
 LIBRARY = "snake_bringup.recording"
 
 
+_NO_START = 1 << 63
+
+
 class BagWriterError(Exception):
     """The bag cannot be created or written (existing directory, unknown topic, missing definition, closed)."""
 
@@ -63,7 +66,19 @@ class BagOptions:
     # Bytes from rclpy.serialization.serialize_message carry padding that rosbags rejects (see cdr.py);
     # bytes taken from DDS (raw subscriptions) are exact and need no trimming.
     trim_cdr: bool = False
+    # 0: every closed chunk is fsync'd and metadata.yaml refreshed at once (the recorder: a crash loses at
+    # most the open chunk). > 0: that happens at most this often (wall seconds) and at close; chunks
+    # closed in between reach the page cache only. For the in-process runner, whose trial is rerun whole
+    # if its process dies, an fsync per chunk buys nothing.
+    sync_period: float = 0.0
     wall_clock: Callable[[], float] = field(default=time.monotonic)
+
+    @classmethod
+    def batch(cls) -> BagOptions:
+        """A run redone whole if its process dies (an in-process trial): chunks close every 5 s of wall
+        time or 512 KiB, fsync and metadata.yaml every 5 s and at close; no CDR trimming, since its
+        messages never carry rclpy's padding (cdr.py)."""
+        return cls(trim_cdr=False, chunk_period=5.0, sync_period=5.0)
 
 
 class BagWriter:
@@ -114,12 +129,17 @@ class BagWriter:
         self._pending = 0
         self._pending_bytes = 0
         self._chunks = 0
-        self._start = 0
-        self._end = 0
+        # no message yet: start above any time, end below, so the first message sets both
+        self._start = _NO_START
+        self._end = -1
         self._closed = False
-        self._first = True
-        self._last_flush = self.options.wall_clock()
-        self._sync()
+        self._lookup: dict[str | int, Channel] = {}
+        self._add = self._mcap.add_message
+        self._chunk_size = self.options.chunk_size
+        self._wall_clock = self.options.wall_clock
+        self._last_flush = self._last_sync = self.options.wall_clock()
+        if self.options.sync_period <= 0:
+            self._sync()  # metadata.yaml from the start: the directory is a (still empty) bag at once
 
     # -- topics ------------------------------------------------------------------------------
 
@@ -156,6 +176,7 @@ class BagWriter:
         channel = Channel(channel_id, name, type_name, profiles, digest)
         self._channels[name] = channel
         self._by_id[channel_id] = channel
+        self._lookup[name] = self._lookup[channel_id] = channel
         self._counts[name] = 0
         return channel_id
 
@@ -169,9 +190,10 @@ class BagWriter:
         self, topic: str | int, data: bytes, log_time: int, publish_time: int | None = None, sequence: int = 0
     ) -> None:
         """Append one already-serialized CDR message; times are ns on the recorder's clock."""
-        self._check_open()
-        channel = self._by_id.get(topic) if isinstance(topic, int) else self._channels.get(topic)
-        if channel is None:
+        # The hot path of every recorded message: one lookup, the mcap record, a few sums.
+        channel = self._lookup.get(topic)
+        if channel is None or self._closed:
+            self._check_open()
             raise BagWriterError(f"topic {topic!r} was not added with add_topic")
         if self._trimmer is not None:
             try:
@@ -179,38 +201,50 @@ class BagWriter:
             except CdrError as exc:
                 raise BagWriterError(f"topic {channel.name}: {exc}") from exc
         log_time = int(log_time)
-        stamp = log_time if publish_time is None else int(publish_time)
-        self._mcap.add_message(channel.id, log_time=log_time, data=data, publish_time=stamp, sequence=sequence)
-        if self._first:
-            self._start = self._end = log_time
-            self._first = False
-        self._start = min(self._start, log_time)
-        self._end = max(self._end, log_time)
+        # mcap's Writer.add_message(channel_id, log_time, data, publish_time, sequence), positionally
+        self._add(channel.id, log_time, data, log_time if publish_time is None else int(publish_time), sequence)
+        # comparisons, not min()/max(): two builtin calls per message are measurable here
+        if log_time < self._start:  # noqa: PLR1730
+            self._start = log_time
+        if log_time > self._end:  # noqa: PLR1730
+            self._end = log_time
         self._counts[channel.name] += 1
         self._pending += 1
         self._pending_bytes += len(data) + 31  # a Message record's header: opcode, length, channel, sequence, times
-        if (
-            self._pending_bytes >= self.options.chunk_size
-            or self.options.wall_clock() - self._last_flush >= self.options.chunk_period
+        # the chunk's age is looked at every 32 messages: a clock call per message costs more than it tells
+        if self._pending_bytes >= self._chunk_size or (
+            not self._pending & 31 and self._wall_clock() - self._last_flush >= self.options.chunk_period
         ):
             self.flush()
 
     def poll(self) -> bool:
         """Close the open chunk if it is older than chunk_period; call it when idle. True if it flushed."""
-        if self._closed or self._pending == 0:
+        if self._closed:
             return False
-        if self.options.wall_clock() - self._last_flush < self.options.chunk_period:
+        now = self.options.wall_clock()
+        if self._pending == 0:
+            # chunks closed since the last sync reach the disk once sync_period has passed, idle or not
+            if self._durable_counts != self._counts and now - self._last_sync >= self.options.sync_period:
+                self._sync()
+                return True
+            return False
+        if now - self._last_flush < self.options.chunk_period:
             return False
         self.flush()
         return True
 
     def flush(self) -> None:
-        """Close the open chunk, fsync the file, then refresh metadata.yaml to what is now on disk."""
+        """Close the open chunk; fsync the file and refresh metadata.yaml (every chunk, or per sync_period)."""
         self._check_open()
         if self._pending:
             self._mcap.flush()  # type: ignore[no-untyped-call]
             self._chunks += 1
-        self._sync()
+        self._pending = 0
+        self._pending_bytes = 0
+        now = self.options.wall_clock()
+        self._last_flush = now
+        if self.options.sync_period <= 0 or now - self._last_sync >= self.options.sync_period:
+            self._sync()
 
     def _sync(self) -> None:
         self._file.flush()
@@ -218,8 +252,8 @@ class BagWriter:
         self._pending = 0
         self._pending_bytes = 0
         self._durable_counts = dict(self._counts)
-        self._durable_times = (self._start, self._end)
-        self._last_flush = self.options.wall_clock()
+        self._durable_times = self._times()
+        self._last_flush = self._last_sync = self.options.wall_clock()
         self.info(durable=True).write(self.path)
 
     # -- state -------------------------------------------------------------------------------
@@ -227,7 +261,7 @@ class BagWriter:
     def info(self, durable: bool = False) -> BagInfo:
         """metadata.yaml's content: of everything written, or (durable) of what is on disk."""
         counts = self._durable_counts if durable else self._counts
-        start, end = self._durable_times if durable else (self._start, self._end)
+        start, end = self._durable_times if durable else self._times()
         return BagInfo(
             relative_file_paths=(self.mcap_path.name,),
             topics=tuple(
@@ -253,10 +287,14 @@ class BagWriter:
             message_count=sum(self._counts.values()),
             counts=dict(self._counts),
             chunks=self._chunks,
-            starting_time_ns=self._start,
-            duration_ns=max(0, self._end - self._start),
+            starting_time_ns=self._times()[0],
+            duration_ns=max(0, self._times()[1] - self._times()[0]),
             complete=self._closed,
         )
+
+    def _times(self) -> tuple[int, int]:
+        """First and last log time so far, (0, 0) before the first message."""
+        return (self._start, self._end) if self._end >= 0 else (0, 0)
 
     @property
     def closed(self) -> bool:

@@ -6,6 +6,7 @@ import hashlib
 import json
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -118,11 +119,17 @@ def _merge(base: Any, over: Any) -> Any:
     return over
 
 
-def load_config(directory: Path | None = None, overlays: list[Path] | None = None) -> SnakeConfig:
+def load_config(
+    directory: Path | None = None,
+    overlays: list[Path] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> SnakeConfig:
     """Load and validate every section from ``directory`` (default: config_dir()).
 
     ``overlays`` are YAML files whose keys replace the matching keys of the base, so a lab can keep
-    its own calibration or a modified gain beside the shipped config.
+    its own calibration or a modified gain beside the shipped config. ``overrides`` are dotted keys
+    (``{"sim.placement.jitter": "3 mm"}``, config/overrides.py) set in the raw data last, so each is
+    validated like a value in a file.
     """
     base = directory or config_dir()
     paths = sorted(base.glob("*.yaml"))
@@ -133,6 +140,10 @@ def load_config(directory: Path | None = None, overlays: list[Path] | None = Non
         for key, value in read_yaml(overlay).items():
             origin = sections.get(key, (overlay, {}))[1]
             sections[key] = (overlay, _merge(origin, value))
+    if overrides:
+        from snake_core.config.overrides import apply_overrides
+
+        sections = apply_overrides(sections, overrides)
     missing = [s for s in SECTIONS if s not in sections]
     if missing:
         raise ConfigError(

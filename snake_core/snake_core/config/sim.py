@@ -91,6 +91,10 @@ class SimConfig:
     contact: ContactModel = spec(ContactModel())
     placement: Placement = spec(Placement())
     noise: NoiseModel = spec(NoiseModel())
+    vary: dict[str, str] = spec(
+        {},
+        doc="documented 'LO:HI' range of a dotted config key for `--vary KEY` (docs/sweeps.md); each cites its source",
+    )
 
     def check(self) -> list[tuple[str, str, str]]:
         s = self.contact.solref_timeconst

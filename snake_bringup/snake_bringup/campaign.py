@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from snake_bringup.engine import TrialResult
 from snake_bringup.inprocess import TrialSpec, run_trial
-from snake_bringup.trialinfo import TrialResult
 from snake_core.config import SnakeConfig, load_config
 
 

@@ -1,33 +1,56 @@
-"""A trial on the twin in one process (no DDS): the same loop, end rules and bag as a trial through ROS.
+"""A trial on the twin in one process (no DDS): the trial engine's in-process runner.
 
 The loop owns time, as ros2_control's does: every control period it steps the twin, hands what the
-sensors produced to the controller, writes the command back, and records every message the ROS
-graph would have carried (serialised with rclpy's own CDR serialiser, so the bag is byte-for-byte
-the kind the recorder writes). ``snake campaign`` runs many of these in parallel.
+sensors produced to the controller loop (snake_controllers.loop, the controller node's own), writes
+its command back, and records every message the ROS graph would have carried (serialised with
+rclpy's own CDR serialiser, so the bag is the kind the recorder writes). At the trial's status rate
+it asks the engine (snake_bringup.engine), which decides the stages, the end and the result, as it
+does for the ROS supervisor. ``snake campaign`` runs many of these in parallel.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from snake_bringup.climb import ClimbError, ClimbSequence
+from snake_bringup.engine import (
+    Action,
+    ApplyConditions,
+    Command,
+    ControllerStarted,
+    Done,
+    Finish,
+    Interrupt,
+    Ready,
+    ResultError,
+    SafeState,
+    Sample,
+    Settle,
+    Settled,
+    SetTorque,
+    StartController,
+    StopController,
+    TrialEngine,
+    TrialResult,
+    TrialSetup,
+    bag_metadata,
+    trial_id,
+)
 from snake_bringup.recording.bagwriter import BagOptions, BagWriter
+from snake_bringup.recording.cdr import CdrTrimmer
 from snake_bringup.recording.qos import QosProfile
-from snake_bringup.rules import Ending, Snapshot, TrialRules
-from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc_now
-from snake_bringup.twinclimb import TwinClimbError, climb_on_twin
-from snake_controllers.base import ControllerError, build_controller
-from snake_controllers.observation import ObservationBuilder
+from snake_controllers.base import build_controller
+from snake_controllers.loop import ControllerLoop, Tick
 from snake_core.config import SnakeConfig
+from snake_core.signals import ContactReadings, LinkPitchEstimate, MotorReadings, WheelTrack
 from snake_hw.twin.twin import Twin, TwinReadings
-from snake_msgs.msg import ControllerStatus, TerrainProfile, TrialStatus
+from snake_msgs.msg import MotorCommand, TerrainProfile
 from snake_ros import msgconv, topics
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
@@ -48,7 +71,7 @@ TOPIC_TYPES = {
 
 
 class InProcessError(Exception):
-    """The trial could not be set up (unknown controller, twin error, existing output)."""
+    """The trial could not be set up (unknown controller, twin error, bad start mode)."""
 
 
 @dataclass
@@ -61,12 +84,12 @@ class TrialSpec:
     out: Path
     max_duration: float = 0.0  # s; 0 keeps trial.max_duration
     record: bool = True
-    # "settle": laid over the bump and settled (Twin.start); "climb": S2.2 from behind the bump
+    # "settle": laid over the bump and settled; "climb": S2.2 from behind the bump
     start: str = "settle"
 
     @property
     def trial_id(self) -> str:
-        return trial_id(self.controller, self.case, self.seed)
+        return trial_id(self.controller, self.case, self.seed).name
 
     @property
     def trial_dir(self) -> Path:
@@ -79,6 +102,7 @@ class _Recorder:
 
     bag: BagWriter | None
     counts: dict[str, int] = field(default_factory=dict)
+    _empty_command_size: int | None = None
 
     def write(self, topic: str, msg: Any, t: float) -> None:
         if self.bag is None:
@@ -86,176 +110,224 @@ class _Recorder:
         self.bag.write(topic, serialize_message(msg), round(t * 1e9))
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
+    def write_empty_command(self, t: float) -> None:
+        """The controller's "nothing to hold yet" command: no joints, so its empty arrays need trimming."""
+        if self.bag is None:
+            return
+        data = serialize_message(MotorCommand(header=msgconv.header(t)))
+        if self._empty_command_size is None:
+            self._empty_command_size = CdrTrimmer().size(TOPIC_TYPES[topics.MOTOR_COMMANDS], data)
+        self.bag.write(topics.MOTOR_COMMANDS, data[: self._empty_command_size], round(t * 1e9))
+        self.counts[topics.MOTOR_COMMANDS] = self.counts.get(topics.MOTOR_COMMANDS, 0) + 1
 
-def _status_msg(t: float, spec: TrialSpec, phase: int, rules: TrialRules, ending: Ending | None) -> TrialStatus:
-    msg = TrialStatus(header=msgconv.header(t), trial_id=spec.trial_id, controller=spec.controller, case_name=spec.case)
-    msg.phase = phase
-    if ending is not None:
-        msg.outcome, msg.reason = ending.outcome, ending.reason
-    msg.elapsed = float(rules.elapsed(t))
-    msg.distance = float(rules.distance)
-    msg.stalls = int(rules.stalls)
-    return msg
+
+@dataclass
+class _Latest:
+    """The newest reading of each kind, as the supervisor's subscriptions keep them."""
+
+    motors: MotorReadings | None = None
+    contact: ContactReadings | None = None
+    pitches: LinkPitchEstimate | None = None
+    track: WheelTrack | None = None
+    tick: Tick | None = None
+
+
+class InProcessTrial:
+    """The twin, the controller loop and the bag of one trial, driven by the engine's actions."""
+
+    def __init__(self, spec: TrialSpec, config: SnakeConfig) -> None:
+        if spec.start not in ("settle", "climb"):
+            raise InProcessError(f"{spec.trial_id}: start {spec.start!r} is not 'settle' or 'climb'")
+        self.spec = spec
+        self.config = config
+        ident = trial_id(spec.controller, spec.case, spec.seed)
+        try:
+            setup = TrialSetup(ident, config, "sim", spec.start, spec.max_duration, spec.record)
+            self.engine = TrialEngine(setup)
+            controller = build_controller(spec.controller, config)
+            placement = "behind_bump" if spec.start == "climb" else "trackway"
+            self.twin = Twin(config, spec.case, spec.seed, placement=placement)
+        except Exception as exc:
+            raise InProcessError(f"{spec.trial_id}: {exc}") from exc
+        self.loop = ControllerLoop(spec.controller, controller, config)
+        self.dt = 1.0 / config.controllers.rate
+        self.status_every = max(1, round(config.controllers.rate / self.engine.trial.status_rate))
+        self.ticks = 0
+        self.latest = _Latest()
+        self.result: TrialResult | None = None
+        self.on_action: Callable[[Action], None] | None = None  # a test's window into the trial
+        bag = None
+        if spec.record:
+            metadata = bag_metadata(
+                ident, config, hardware="sim", runner="in-process", started_at=self.engine.started_at
+            )
+            # rclpy's serialiser pads only before empty sequences of 8-byte numbers (recording/cdr.py);
+            # every message this loop writes has its arrays filled (the empty command is trimmed once),
+            # so no trimming pass is needed. Chunks close by size (512 KiB) or every 5 s of wall time: a
+            # campaign trial killed midway is run again anyway (resume), so it needs no second-by-second
+            # durability: fsync and metadata.yaml every 5 s and at close, not per chunk.
+            bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions.batch())
+            for topic, type_name in TOPIC_TYPES.items():
+                bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
+        self.rec = _Recorder(bag)
+
+    # ---- the loop ---------------------------------------------------------------------------------
+
+    def run(self) -> TrialResult:
+        """Run to the engine's result; the bag and result.json are written under spec.trial_dir."""
+        try:
+            self.begin()
+            while not self.engine.done:
+                self.step()
+        except KeyboardInterrupt:
+            self._abort("interrupted (SIGINT)")
+            raise
+        except ResultError:
+            raise
+        except Exception as exc:
+            self._abort(f"in-process runner error: {type(exc).__name__}: {exc}")
+            raise InProcessError(f"{self.spec.trial_id}: {exc}") from exc
+        if self.result is None:
+            self._abort("in-process runner stopped early")
+        assert self.result is not None
+        return self.result
+
+    def begin(self) -> None:
+        twin = self.twin
+        self.engine.poll(time.monotonic())
+        x, z = twin.terrain.profile(0.005)
+        terrain = TerrainProfile(header=msgconv.header(twin.time, "trackway"), case_name=self.spec.case)
+        terrain.x, terrain.z, terrain.finish_x = x.tolist(), z.tolist(), float(twin.terrain.finish_x)
+        self.rec.write(topics.TERRAIN, terrain, twin.time)
+        self.execute(self.engine.handle(Ready(), twin.time))
+        self._write_status()
+
+    def step(self) -> None:
+        """One control period: the twin, the controller, and at the status rate the engine."""
+        twin = self.twin
+        twin.step(self.dt)
+        t = twin.time
+        self.drain(twin.read())
+        tick = self.loop.tick(t)
+        self.latest.tick = tick
+        if tick.command is None:
+            self.rec.write_empty_command(t)
+        else:
+            command = tick.command.to_joint_command(t)
+            twin.write(command)
+            self.rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(command), t)
+        self.rec.write(topics.CONTROLLER_STATUS, msgconv.controller_status_to_msg(self.spec.controller, tick), t)
+        self.ticks += 1
+        self.execute(self.engine.poll(time.monotonic()))
+        if self.ticks % self.status_every == 0 and not self.engine.done:
+            self.execute(self.engine.tick(self.sample(t)))
+            if not self.engine.done:
+                self._write_status()
+
+    def drain(self, readings: TwinReadings) -> None:
+        b, rec, latest = self.loop.builder, self.rec, self.latest
+        for m in readings.motors:
+            b.add_motors(m)
+            latest.motors = m
+            rec.write(topics.MOTOR_STATES, msgconv.motor_states_to_msg(m), m.stamp)
+        for c in readings.contacts:
+            b.add_contact(c)
+            latest.contact = c
+            rec.write(topics.CONTACT_FORCES, msgconv.contact_to_msg(c), c.stamp)
+        for i in readings.imu:
+            b.add_imu(i)
+            rec.write(topics.IMU, msgconv.imu_to_msg(i), i.stamp)
+        for p in readings.link_pitches:
+            b.add_link_pitches(p)
+            latest.pitches = p
+            rec.write(topics.LINK_PITCHES, msgconv.link_pitches_to_msg(p), p.stamp)
+        for w in readings.tracks:
+            latest.track = w
+            rec.write(topics.WHEEL_TRACKING, msgconv.tracking_to_msg(w), w.stamp)
+
+    def sample(self, t: float) -> Sample:
+        """What the supervisor's subscriptions would hold now."""
+        latest, names = self.latest, self.config.robot.pitch_names
+        m, track, tick = latest.motors, latest.track, latest.tick
+        pitches = latest.pitches.pitch if latest.pitches is not None and latest.pitches.pitch.size else None
+        n = self.config.robot.n_wheels
+        return Sample(
+            t=t,
+            joint_angles=None if m is None else np.asarray(m.select(names, m.position), dtype=float),
+            hardware_error=None
+            if m is None
+            else np.asarray(m.select(names, m.hardware_error.astype(float)), dtype=np.int64),
+            wheel_forces=None if latest.contact is None else np.asarray(latest.contact.force, dtype=float),
+            link_pitches=None if pitches is None else np.asarray(pitches, dtype=float),
+            wheel_x=None if track is None else np.asarray(track.x[:n], dtype=float),
+            wheel_z=None if track is None else np.asarray(track.z[:n], dtype=float),
+            controller_state=None if tick is None else int(tick.state),
+            controller_reason="" if tick is None else tick.reason,
+        )
+
+    # ---- the engine's actions ---------------------------------------------------------------------
+
+    def execute(self, actions: list[Action]) -> None:
+        """Carry out each action at once; what completes is reported back to the engine straight away."""
+        queue = list(actions)
+        while queue:
+            action = queue.pop(0)
+            if self.on_action is not None:
+                self.on_action(action)
+            queue += self._do(action)
+
+    def _do(self, action: Action) -> list[Action]:
+        twin, engine = self.twin, self.engine
+        t = twin.time
+        match action:
+            case Settle():
+                shape = twin.settle()
+                twin.read()  # the settling is before the trial: the mock node does not publish it either
+                return engine.handle(Settled([float(v) for v in shape], twin.time), twin.time)
+            case ApplyConditions(remove_plate=plate, backward_load=load):
+                twin.apply_conditions(remove_plate=plate, backward_load=load)
+                return engine.handle(Done(action), t)
+            case SetTorque(names=names, enable=enable):
+                ok, message = twin.set_torque(names, enable)
+                return engine.handle(Done(action, ok, message), t)
+            case Command(command=command):
+                twin.write(command)
+                self.rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(command), command.stamp)
+                return []
+            case StartController():
+                ok, message = self.loop.start(t)
+                return engine.handle(ControllerStarted(ok, message), t)
+            case StopController():
+                self.loop.stop()
+                return engine.handle(Done(action), t)
+            case SafeState(mode=mode):
+                if mode == "off":
+                    ok, message = twin.set_torque((), False)
+                    return engine.handle(Done(action, ok, message), t)
+                return engine.handle(Done(action), t)  # hold: the stopped loop repeats its last safe goals
+            case Finish(result=result):
+                self._write_status()
+                if self.rec.bag is not None and not self.rec.bag.closed:
+                    self.rec.bag.close()
+                result.write(self.spec.trial_dir)
+                self.result = result
+        return []
+
+    def _write_status(self) -> None:
+        t = self.twin.time
+        status = self.engine.status(t)
+        msg = msgconv.trial_status_to_msg(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
+        self.rec.write(topics.TRIAL_STATUS, msg, t)
+
+    def _abort(self, reason: str) -> None:
+        """End now, however far the trial got: the end sequence runs to its result."""
+        if self.result is not None:
+            return
+        self.execute(self.engine.handle(Interrupt(reason), self.twin.time))
+        if self.result is None:  # an end sequence that cannot run to its end still leaves a result
+            self.execute([Finish(self.engine.result())])
 
 
 def run_trial(spec: TrialSpec, config: SnakeConfig) -> TrialResult:
     """Run one trial to its end rule; write the bag and result.json under spec.trial_dir."""
-    wall_start = time.monotonic()
-    started_at = utc_now()
-    trial_cfg = config.trial if spec.max_duration <= 0 else replace(config.trial, max_duration=spec.max_duration)
-    try:
-        if spec.start not in ("settle", "climb"):
-            raise ValueError(f"start {spec.start!r} is not 'settle' or 'climb'")
-        controller = build_controller(spec.controller, config)
-        twin = Twin(config, spec.case, spec.seed, placement="behind_bump" if spec.start == "climb" else "trackway")
-    except Exception as exc:
-        raise InProcessError(f"{spec.trial_id}: {exc}") from exc
-    rules = TrialRules(trial_cfg, config.robot, twin.terrain)
-    builder = ObservationBuilder(config.robot, config.motors)
-    dt = 1.0 / config.controllers.rate
-    status_every = max(1, round(config.controllers.rate / trial_cfg.status_rate))
-    bag = None
-    if spec.record:
-        metadata = {
-            "trial_id": spec.trial_id,
-            "controller": spec.controller,
-            "case": spec.case,
-            "seed": str(spec.seed),
-            "hardware": "sim",
-            "runner": "in-process",
-            "config_digest": config.digest(),
-            "software_version": software_version(),
-            "started_at": started_at,
-        }
-        # rclpy's serialiser pads only before empty sequences of 8-byte numbers (recording/cdr.py);
-        # every message this loop writes has its arrays filled, so no trimming pass is needed.
-        # Chunks close by size (512 KiB) or every 5 s of wall time: a campaign trial killed midway is run
-        # again anyway (resume), so it needs no second-by-second durability: fsync and metadata.yaml every 5 s
-        # and at close, not per chunk.
-        bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions.batch())
-        for topic, type_name in TOPIC_TYPES.items():
-            bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
-    rec = _Recorder(bag)
-
-    def drain(readings: TwinReadings | None = None) -> None:
-        readings = twin.read() if readings is None else readings
-        for m in readings.motors:
-            builder.add_motors(m)
-            latest["motors"] = m
-            rec.write(topics.MOTOR_STATES, msgconv.motor_states_to_msg(m), m.stamp)
-        for c in readings.contacts:
-            builder.add_contact(c)
-            rec.write(topics.CONTACT_FORCES, msgconv.contact_to_msg(c), c.stamp)
-        for i in readings.imu:
-            builder.add_imu(i)
-            rec.write(topics.IMU, msgconv.imu_to_msg(i), i.stamp)
-        for p in readings.link_pitches:
-            builder.add_link_pitches(p)
-            rec.write(topics.LINK_PITCHES, msgconv.link_pitches_to_msg(p), p.stamp)
-        for w in readings.tracks:
-            rec.write(topics.WHEEL_TRACKING, msgconv.tracking_to_msg(w), w.stamp)
-            latest["track"] = w
-
-    latest: dict[str, Any] = {}
-    ending: Ending | None = None
-    initial: list[float] | None = None
-    try:
-        t = twin.time
-        x, z = twin.terrain.profile(0.005)
-        terrain_msg = TerrainProfile(
-            header=msgconv.header(t, "trackway"), case_name=spec.case, x=x.tolist(), z=z.tolist()
-        )
-        terrain_msg.finish_x = float(twin.terrain.finish_x)
-        rec.write(topics.TERRAIN, terrain_msg, t)
-        rec.write(topics.TRIAL_STATUS, _status_msg(t, spec, TrialStatus.PHASE_SETTLING, rules, None), t)
-        if spec.start == "climb":
-            try:
-                climbed = climb_on_twin(
-                    twin,
-                    ClimbSequence(config.robot, trial_cfg),
-                    on_read=drain,
-                    on_command=lambda c: rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(c), c.stamp),
-                )
-            except (ClimbError, TwinClimbError) as exc:
-                ending = rules.abort(twin.time, f"climb failed: {exc}")
-                raise InProcessError(f"{spec.trial_id}: climb failed: {exc}") from exc
-            shape = climbed.initial_shape
-        else:
-            shape = twin.start()
-        initial = [float(v) for v in shape]
-        drain()
-        t = twin.time
-        controller.reset(t, shape)
-        track = twin.wheel_track()
-        rules.start(t, track.x[:10])
-        tick = 0
-        while ending is None:
-            twin.step(dt)
-            t = twin.time
-            drain()
-            obs = builder.observation(t)
-            compute_start = time.perf_counter()
-            try:
-                command = controller.update(t, obs)
-            except ControllerError as exc:
-                ending = rules.abort(t, f"controller fault: {exc}")
-                break
-            compute = time.perf_counter() - compute_start
-            joint_command = command.to_joint_command(t)
-            twin.write(joint_command)
-            rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(joint_command), t)
-            state = ControllerStatus.STATE_FINISHED if controller.finished else ControllerStatus.STATE_RUNNING
-            status = ControllerStatus(
-                header=msgconv.header(t),
-                controller=spec.controller,
-                state=state,
-                elapsed=t - rules.t0 if rules.t0 else 0.0,
-            )
-            status.tick = tick
-            status.compute_time = compute
-            status.motor_state_age = float(obs.age("motors")) if math.isfinite(obs.age("motors")) else -1.0
-            rec.write(topics.CONTROLLER_STATUS, status, t)
-            tick += 1
-            if tick % status_every == 0:
-                motors = latest["motors"]
-                pitch = config.robot.pitch_names
-                w = latest.get("track") or twin.wheel_track()
-                snapshot = Snapshot(
-                    t=t,
-                    joint_angles=motors.select(pitch, motors.position),
-                    hardware_error=motors.select(pitch, motors.hardware_error),
-                    controller_finished=controller.finished,
-                    link_pitches=twin.link_pitches(),
-                    wheel_x=np.asarray(w.x[:10], dtype=float),
-                    wheel_z=np.asarray(w.z[:10], dtype=float),
-                )
-                ending = rules.update(snapshot)
-                rec.write(topics.TRIAL_STATUS, _status_msg(t, spec, TrialStatus.PHASE_RUNNING, rules, ending), t)
-    except KeyboardInterrupt:
-        ending = rules.abort(twin.time, "interrupted (SIGINT)")
-        raise
-    finally:
-        end = ending or rules.abort(twin.time, "in-process runner stopped early")
-        if bag is not None and not bag.closed:
-            rec.write(topics.TRIAL_STATUS, _status_msg(twin.time, spec, TrialStatus.PHASE_ENDED, rules, end), twin.time)
-            bag.close()
-        result = TrialResult(
-            trial_id=spec.trial_id,
-            controller=spec.controller,
-            case=spec.case,
-            seed=spec.seed,
-            hardware="sim",
-            outcome=end.outcome,
-            reason=end.reason,
-            duration=rules.elapsed(end.t),
-            distance=rules.distance,
-            stalls=rules.stalls,
-            started_at=started_at,
-            config_digest=config.digest(),
-            software_version=software_version(),
-            bag="bag" if spec.record else "",
-            initial_shape=initial,
-            wall_time=time.monotonic() - wall_start,
-        )
-        result.write(spec.trial_dir)
-    return result
+    return InProcessTrial(spec, config).run()

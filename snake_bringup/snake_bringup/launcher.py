@@ -21,9 +21,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from snake_bringup.trialinfo import TrialResult, software_version, trial_id, utc_now
+from snake_bringup.engine import ABORTED, ResultError, TrialResult, bag_metadata, make_result, trial_id, utc_now
 from snake_core.config import SnakeConfig
 
+EXIT_NO_RESULT = 4  # the supervisor's exit code when it could not write result.json
 STOP_TIMEOUT = 10.0  # s a node gets to exit after SIGINT before it is killed
 PR_SET_PDEATHSIG = 1  # prctl(2): the signal a child gets when its parent dies
 
@@ -95,7 +96,7 @@ class TrialPlan:
 
     @property
     def trial_id(self) -> str:
-        return trial_id(self.controller, self.case, self.seed)
+        return trial_id(self.controller, self.case, self.seed).name
 
     run_name: str = ""  # the trial's folder under ``out``; see claim_folder()
 
@@ -119,16 +120,8 @@ class TrialPlan:
         if self.config_dir is not None:
             common["config_dir"] = str(self.config_dir)
         start = self.start or ("settle" if sim else "climb")
-        metadata = {
-            "trial_id": self.trial_id,
-            "controller": self.controller,
-            "case": self.case,
-            "seed": self.seed,
-            "hardware": self.hardware,
-            "config_digest": config.digest(),
-            "software_version": software_version(),
-            "started_at": utc_now(),
-        }
+        ident = trial_id(self.controller, self.case, self.seed)
+        metadata = bag_metadata(ident, config, hardware=self.hardware, runner="ros")
         specs = []
         if self.record:
             specs.append(
@@ -190,6 +183,7 @@ class TrialLauncher:
         self.running: list[Running] = []
         self.interrupted = False
         self.died: str | None = None
+        self.died_after_end = False
 
     def _spawn(self, spec: NodeSpec, log_dir: Path) -> Running:
         log = log_dir / f"{spec.executable}.log"
@@ -228,8 +222,10 @@ class TrialLauncher:
                     if code is not None and self.died is None:
                         # a node gone before the trial ended: end it now, and say which one went
                         self.died = f"{r.spec.executable} exited with code {code} (see {r.log})"
-                        print(f"snake trial: {self.died}; ending the trial", file=sys.stderr)
-                if (self.interrupted or self.died) and not sent_interrupt:
+                        self.died_after_end = (plan.trial_dir / "result.json").exists()
+                        if not self.died_after_end:
+                            print(f"snake trial: {self.died}; ending the trial", file=sys.stderr)
+                if (self.interrupted or (self.died and not self.died_after_end)) and not sent_interrupt:
                     supervisor.process.send_signal(signal.SIGINT)
                     sent_interrupt = True
                 time.sleep(0.1)
@@ -237,31 +233,45 @@ class TrialLauncher:
             self._stop_all()
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, previous_term)
+        return self._result(wall_start)
+
+    def _result(self, wall_start: float) -> TrialResult:
+        """The supervisor's result; the launcher's own only where the supervisor left none or was cut short.
+
+        A node's death replaces the reason only when the launcher's own interrupt is what ended the trial
+        ("interrupted (SIGINT)" sent because the node died); a reason the supervisor found itself (a fault,
+        an end rule) stands, and a node that dies after the trial ended (a crash on exit) changes nothing.
+        """
+        plan = self.plan
         result_path = plan.trial_dir / "result.json"
-        if result_path.exists() and self.died and not self.interrupted:
+        if result_path.exists():
             result = TrialResult.read(plan.trial_dir)
-            result.reason = self.died
-            result.write(plan.trial_dir)
-        if not result_path.exists():
-            code = self.running[-1].process.returncode if self.running else None
-            result = TrialResult(
-                trial_id=plan.trial_id,
-                controller=plan.controller,
-                case=plan.case,
-                seed=plan.seed,
-                hardware=plan.hardware,
-                outcome="aborted",
-                reason=f"supervisor exited with code {code} before writing a result",
-                duration=0.0,
-                distance=0.0,
-                stalls=0,
-                started_at=utc_now(),
-                config_digest=self.config.digest(),
-                software_version=software_version(),
-                wall_time=time.monotonic() - wall_start,
-            )
-            result.write(plan.trial_dir)
-        return TrialResult.read(plan.trial_dir)
+            if (
+                self.died
+                and not self.died_after_end
+                and not self.interrupted
+                and result.reason.startswith("interrupted")
+            ):
+                result.reason = self.died
+                result.fault = "node_lost"
+                result.write(plan.trial_dir)
+            return result
+        code = self.running[-1].process.returncode if self.running else None
+        if code == EXIT_NO_RESULT:
+            raise ResultError(f"the supervisor could not write {result_path} (see {self.running[-1].log})")
+        reason = self.died or f"supervisor exited with code {code} before writing a result"
+        result = make_result(
+            trial_id(plan.controller, plan.case, plan.seed),
+            self.config,
+            hardware=plan.hardware,
+            outcome=ABORTED,
+            reason=reason,
+            started_at=utc_now(),
+            wall_time=time.monotonic() - wall_start,
+            fault="node_lost" if self.died else "supervisor",
+        )
+        result.write(plan.trial_dir)
+        return result
 
     def _on_sigint(self, _signum: int, _frame: object) -> None:
         if self.interrupted:

@@ -4,30 +4,30 @@ from __future__ import annotations
 
 import importlib
 import json
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok
 from std_srvs.srv import Trigger
 
 from snake_bringup.recording.bagwriter import BagOptions, BagSummary, BagWriter, BagWriterError
 from snake_bringup.recording.msgdefs import MessageDefinitions, MsgDefError
 from snake_bringup.recording.qos import QosProfile as BagQos
 from snake_bringup.recording.recorder import RecorderCounts, ThreadedRecorder
+from snake_ros.node import Stop
+from snake_ros.node import run as run_node
 from snake_ros.topics import DATA_QOS, DIAGNOSTICS
 
 EXCLUDED = ("/rosout", "/parameter_events")
@@ -281,57 +281,43 @@ class RecorderNode(Node):
         return self.summary
 
 
+def _spin(node: RecorderNode, executor: Executor, stop: Stop) -> None:
+    while ok() and not stop.requested and not (node.finished and node.exit_on_stop):
+        executor.spin_once(timeout_sec=0.1)
+    if node.finished:
+        # Let the stop service's response reach its client before the process goes.
+        deadline = time.monotonic() + 0.5
+        while ok() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    elif stop.requested:
+        # A stop request first drains what DDS already acknowledged (a second signal stops at once).
+        node.last_callback = time.monotonic()
+        deadline = time.monotonic() + DRAIN_MAX
+        while ok() and time.monotonic() < deadline and time.monotonic() - node.last_callback < DRAIN_QUIET:
+            executor.spin_once(timeout_sec=0.05)
+
+
+def _close(node: RecorderNode) -> None:
+    try:
+        node.finish()
+    except Exception as exc:
+        raise BagWriterError(f"closing the bag failed: {exc}") from exc
+
+
 def main(args: list[str] | None = None) -> int:
     argv = quote_metadata_args(list(sys.argv if args is None else args))
-    # Our own handlers: a stop request first drains what DDS already acknowledged, then closes the bag.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    requests: list[int] = []
-
-    def on_signal(signum: int, _frame: object) -> None:
-        requests.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node: RecorderNode | None = None
-    code = 0
-    try:
-        node = RecorderNode()
-        # The C++ events executor: callbacks at a fraction of the Python executor's overhead, so the
-        # recorder keeps up with a twin running many times faster than real time.
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not requests and not (node.finished and node.exit_on_stop):
-            executor.spin_once(timeout_sec=0.1)
-        if node.finished:
-            # Let the stop service's response reach its client before the process goes.
-            deadline = time.monotonic() + 0.5
-            while rclpy.ok() and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-        elif requests:
-            node.last_callback = time.monotonic()
-            deadline = time.monotonic() + DRAIN_MAX
-            while (
-                rclpy.ok()
-                and len(requests) < 2
-                and time.monotonic() < deadline
-                and time.monotonic() - node.last_callback < DRAIN_QUIET
-            ):
-                executor.spin_once(timeout_sec=0.05)
-    except BagWriterError as exc:
-        print(f"recorder_node: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.finish()
-            except Exception as exc:
-                print(f"recorder_node: closing the bag failed: {exc}", file=sys.stderr)
-                code = 1
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    # The C++ events executor: callbacks at a fraction of the Python executor's overhead, so the
+    # recorder keeps up with a twin running many times faster than real time.
+    return run_node(
+        "recorder_node",
+        RecorderNode,
+        args=argv,
+        executor=EventsExecutor,
+        spin=_spin,
+        close=_close,
+        user_errors=(BagWriterError,),
+        graceful=True,
+    )
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ class Snapshot:
 
     t: float
     joint_angles: FloatArray  # rad, pitch joints 1..10
-    hardware_error: FloatArray | NDArray[np.uint8]  # per pitch joint, addr 70 bits
+    hardware_error: FloatArray | NDArray[np.uint8] | NDArray[np.int64]  # per pitch joint, addr 70 bits
     controller_finished: bool = False
     link_pitches: FloatArray | None = None  # rad, links 0..10
     wheel_x: FloatArray | None = None  # m, wheels 1..10

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from snake_bringup.trialinfo import TrialResult
+from snake_bringup.engine import TrialResult
 from snake_core.config import SnakeConfig
 from snake_core.terrain import Terrain
 

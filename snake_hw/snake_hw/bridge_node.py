@@ -6,9 +6,7 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
@@ -18,6 +16,7 @@ from snake_hw.bridge.reader import SerialLineReader
 from snake_msgs.msg import ContactForces, LinkPitches, MotorStates
 from snake_ros import topics
 from snake_ros.msgconv import contact_to_msg, header, imu_to_msg, link_pitches_to_msg
+from snake_ros.node import run as run_node
 
 PITCH_NAMES = tuple(f"pitch_{j}" for j in range(1, 11))
 
@@ -139,25 +138,13 @@ class BridgeNode(Node):
         self.diag_pub.publish(DiagnosticArray(header=header(self.now()), status=[status]))
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node: BridgeNode | None = None
-    try:
-        node = BridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        print(f"fsr_imu_bridge_node: {exc}")
-        raise SystemExit(2) from exc
-    finally:
-        if node is not None:
-            node.reader.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+def _close(node: BridgeNode) -> None:
+    node.reader.stop()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node("fsr_imu_bridge_node", BridgeNode, args=args, close=_close, user_errors=(ConfigError,))
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -14,10 +14,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from snake_core.config import ConfigError, load_config
@@ -28,6 +27,7 @@ from snake_msgs.msg import MotorCommand, MotorStates
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 from snake_ros import topics
 from snake_ros.msgconv import command_from_msg, header, motor_states_to_msg
+from snake_ros.node import run as run_node
 
 LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 
@@ -337,25 +337,20 @@ class BusNode(Node):
         self.bus.close()
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node: BusNode | None = None
-    try:
-        node = BusNode()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        print(f"dynamixel_bus_node: {exc}")
-        raise SystemExit(2) from exc
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
+def _close(node: BusNode) -> None:
+    node.shutdown()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(
+        "dynamixel_bus_node",
+        BusNode,
+        args=args,
+        close=_close,
+        user_errors=(ConfigError,),
+        executor=lambda: MultiThreadedExecutor(num_threads=3),
+    )
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

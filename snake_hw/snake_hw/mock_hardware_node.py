@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -24,6 +22,8 @@ from snake_hw.twin import Twin, TwinError
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 from snake_ros import msgconv, topics
+from snake_ros.node import NodeError, Stop
+from snake_ros.node import run as run_node
 
 SRV_SETTLE = "/twin/settle"
 # Stamps go through integer nanoseconds; a command "at t" may come back a nanosecond early.
@@ -47,8 +47,6 @@ class MockHardware:
         self.command_stamp = -math.inf
         self.lockstep_timeouts = 0
         self.started = True  # main() clears it when the supervisor is to run the start sequence
-        # behind_bump: the supervisor climbs (S2.2); the plate goes and the load comes once its controller runs
-        self.climb_pending = False
         self.bad_commands = 0
         self.next_diagnostics = 0.0
         self.wall_start = time.monotonic()
@@ -67,6 +65,7 @@ class MockHardware:
         n.create_service(RebootMotors, topics.SRV_REBOOT, self.on_reboot)
         n.create_service(SetOperatingMode, topics.SRV_SET_MODE, self.on_set_mode)
         n.create_service(Trigger, SRV_SETTLE, self.on_settle)
+        n.create_service(Trigger, topics.SRV_TWIN_CONDITIONS, self.on_conditions)
 
     # ----- callbacks ---------------------------------------------------------------------------------
 
@@ -82,12 +81,6 @@ class MockHardware:
     def on_status(self, msg: ControllerStatus) -> None:
         self.status_stamp = max(self.status_stamp, msgconv.from_time(msg.header.stamp))
         self.status_state = msg.state
-        if self.climb_pending and msg.state == ControllerStatus.STATE_RUNNING:
-            # the climb's initial shape is recorded: the rest of Twin.start (S2.3: case iv, ii, iii)
-            self.climb_pending = False
-            self.twin.remove_plate()
-            self.twin.set_backward_load(self.twin.case.backward_load)
-            self.node.get_logger().info(f"climbed; trial conditions of case {self.twin.case_name} applied")
 
     def on_set_torque(self, req: Any, res: Any) -> Any:
         try:
@@ -113,13 +106,28 @@ class MockHardware:
         return res
 
     def on_settle(self, req: Any, res: Any) -> Any:
-        """Re-run the start sequence of S2.2-S2.3 from the placement; the message is the initial shape (JSON)."""
+        """Back to the placement and settled (S2.2); the message is the initial shape and the time (JSON).
+
+        The trial conditions (plate, load) follow when the trial's engine asks (/twin/apply_conditions).
+        """
         self.started = True
         self.twin.reset()
-        shape = self.twin.start()
+        shape = self.twin.settle()
         self.twin.read()  # the settling is before the trial: not published
         res.success = True
         res.message = json.dumps({"initial_shape": [float(v) for v in shape], "time": self.twin.time})
+        return res
+
+    def on_conditions(self, req: Any, res: Any) -> Any:
+        """The case's trial conditions of S2.3: the plate removed (case iv), the backward load on (ii, iii)."""
+        try:
+            self.twin.apply_conditions()
+        except TwinError as exc:
+            res.success, res.message = False, str(exc)
+            return res
+        res.success = True
+        res.message = f"case {self.twin.case_name}: plate removed, backward load {self.twin.backward_load:g} N"
+        self.node.get_logger().info(res.message)
         return res
 
     # ----- time --------------------------------------------------------------------------------------
@@ -184,7 +192,7 @@ class MockHardware:
         """A controller node publishes its status (its /clock subscription gets the heartbeat)."""
         return self.node.count_publishers(topics.CONTROLLER_STATUS) > 0
 
-    def wait_for_start(self, executor: SingleThreadedExecutor) -> None:
+    def wait_for_start(self, executor: Executor) -> None:
         """Without auto_start, time stands at its start until /twin/settle runs the start sequence."""
         heartbeat = 0.0
         while rclpy.ok(context=self.node.context) and not self.started:
@@ -200,7 +208,7 @@ class MockHardware:
             return False
         return self.status_state != ControllerStatus.STATE_RUNNING or self.command_stamp >= t
 
-    def run(self, executor: SingleThreadedExecutor, duration: float) -> None:
+    def run(self, executor: Executor, duration: float) -> None:
         self.wait_for_start(executor)
         end = self.twin.time + duration if duration > 0 else math.inf
         first = True
@@ -236,56 +244,53 @@ class MockHardware:
             self.publish_due()
 
 
-def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
+def _build(hw: list[MockHardware]) -> Node:
+    """The node and its twin from the parameters; NodeError names a bad one."""
+    node = Node("mock_hardware")
+    case = node.declare_parameter("case", "i").value
+    seed = int(node.declare_parameter("seed", -1).value)
+    config_dir = str(node.declare_parameter("config_dir", "").value)
+    lockstep = bool(node.declare_parameter("lockstep", False).value)
+    rtf = float(node.declare_parameter("real_time_factor", 1.0).value)
+    auto_start = bool(node.declare_parameter("auto_start", True).value)
+    # trackway: laid over the bump (the settled start pose); behind_bump: to climb it first (S2.2)
+    placement = str(node.declare_parameter("placement", "trackway").value)
+    node.declare_parameter("duration", 0.0)
     try:
-        node = Node("mock_hardware")
-        case = node.declare_parameter("case", "i").value
-        seed = int(node.declare_parameter("seed", -1).value)
-        config_dir = str(node.declare_parameter("config_dir", "").value)
-        lockstep = bool(node.declare_parameter("lockstep", False).value)
-        rtf = float(node.declare_parameter("real_time_factor", 1.0).value)
-        auto_start = bool(node.declare_parameter("auto_start", True).value)
-        duration = float(node.declare_parameter("duration", 0.0).value)
-        # trackway: laid over the bump (the settled start pose); behind_bump: to climb it first (S2.2)
-        placement = str(node.declare_parameter("placement", "trackway").value)
-        try:
-            config = load_config(Path(config_dir) if config_dir else None)
-        except ConfigError as exc:
-            node.get_logger().fatal(str(exc))
-            return 2
-        if not (rtf > 0 and math.isfinite(rtf)):
-            node.get_logger().fatal(f"real_time_factor {rtf} is not a positive number")
-            return 2
-        if placement not in ("trackway", "behind_bump"):
-            node.get_logger().fatal(f"parameter placement: {placement!r} is not 'trackway' or 'behind_bump'")
-            return 2
-        try:
-            twin = Twin(config, str(case), None if seed < 0 else seed, placement=placement)
-        except TwinError as exc:
-            node.get_logger().fatal(str(exc))
-            return 2
-        climbing = placement == "behind_bump"
-        if climbing:
-            node.get_logger().info(f"case {case}: straight behind the bump, waiting to be climbed (S2.2)")
-        elif auto_start:
-            shape = twin.start()
-            twin.read()
-            node.get_logger().info(
-                f"case {case}: settled and torque on at t = {twin.time:.2f} s; initial shape (rad) "
-                + json.dumps([round(float(v), 4) for v in shape])
-            )
-        hw = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
-        hw.started = auto_start or climbing
-        hw.climb_pending = climbing
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
-        with contextlib.suppress(KeyboardInterrupt):
-            hw.run(executor, duration)
-        node.destroy_node()
-        return 0
-    finally:
-        rclpy.try_shutdown()
+        config = load_config(Path(config_dir) if config_dir else None)
+    except ConfigError as exc:
+        raise NodeError(str(exc)) from exc
+    if not (rtf > 0 and math.isfinite(rtf)):
+        raise NodeError(f"real_time_factor {rtf} is not a positive number")
+    if placement not in ("trackway", "behind_bump"):
+        raise NodeError(f"parameter placement: {placement!r} is not 'trackway' or 'behind_bump'")
+    try:
+        twin = Twin(config, str(case), None if seed < 0 else seed, placement=placement)
+    except TwinError as exc:
+        raise NodeError(str(exc)) from exc
+    climbing = placement == "behind_bump"
+    if climbing:
+        node.get_logger().info(f"case {case}: straight behind the bump, waiting to be climbed (S2.2)")
+    elif auto_start:
+        shape = twin.start()
+        twin.read()
+        node.get_logger().info(
+            f"case {case}: settled and torque on at t = {twin.time:.2f} s; initial shape (rad) "
+            + json.dumps([round(float(v), 4) for v in shape])
+        )
+    mock = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
+    mock.started = auto_start or climbing
+    hw.append(mock)
+    return node
+
+
+def main(argv: list[str] | None = None) -> int:
+    hw: list[MockHardware] = []
+
+    def spin(node: Node, executor: Executor, _stop: Stop) -> None:
+        hw[0].run(executor, float(node.get_parameter("duration").value))
+
+    return run_node("mock_hardware_node", lambda: _build(hw), args=argv, spin=spin)
 
 
 if __name__ == "__main__":

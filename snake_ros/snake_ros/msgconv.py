@@ -7,12 +7,21 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import KeyValue
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
 from snake_core.kinematics import imu_pitch_from_quaternion
 from snake_core.signals import ContactReadings, ImuReading, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
-from snake_msgs.msg import ContactForces, LinkPitches, MotorCommand, MotorStates, WheelTracking
+from snake_msgs.msg import (
+    ContactForces,
+    ControllerStatus,
+    LinkPitches,
+    MotorCommand,
+    MotorStates,
+    TrialStatus,
+    WheelTracking,
+)
 
 
 def to_time(seconds: float) -> Time:
@@ -157,3 +166,39 @@ def link_pitches_from_msg(m: LinkPitches) -> LinkPitchEstimate:
     return LinkPitchEstimate(
         stamp=from_time(m.header.stamp), imu_pitch=m.imu_pitch, pitch=np.array(m.pitch, dtype=float)
     )
+
+
+def controller_status_to_msg(controller: str, tick: Any) -> ControllerStatus:
+    """/controller_status from one snake_controllers.loop.Tick (the node's and the in-process runner's)."""
+    return ControllerStatus(
+        header=header(tick.t),
+        controller=controller,
+        state=int(tick.state),
+        reason=tick.reason,
+        elapsed=float(tick.elapsed),
+        tick=int(tick.ticks),
+        compute_time=float(tick.compute_time),
+        motor_state_age=float(tick.motor_state_age),
+        contact_age=float(tick.contact_age),
+        imu_age=float(tick.imu_age),
+        values=[KeyValue(key=k, value=f"{v:.6g}") for k, v in tick.values.items()],
+    )
+
+
+def trial_status_to_msg(t: float, trial_id: str, controller: str, case: str, status: Any) -> TrialStatus:
+    """/trial_status from one snake_bringup.engine.Status (the supervisor's and the in-process runner's)."""
+    msg = TrialStatus(header=header(t), trial_id=trial_id, controller=controller, case_name=case)
+    msg.phase = int(status.phase)
+    msg.outcome, msg.reason = status.outcome, status.reason
+    msg.elapsed = float(status.elapsed)
+    msg.distance = float(status.distance)
+    msg.stalls = int(status.stalls)
+    return msg
+
+
+def diagnostic_from_msg(status: Any) -> tuple[str, int, str, str]:
+    """A DiagnosticStatus as (name, level 0..3, message, fault code or ""): contract 1 of docs/safety.md."""
+    level = status.level
+    value = level[0] if isinstance(level, bytes) else int(level)
+    fault = next((kv.value for kv in status.values if kv.key == "fault"), "")
+    return str(status.name), int(value), str(status.message), str(fault)

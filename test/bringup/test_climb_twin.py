@@ -11,11 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from snake_bringup.climb import ClimbSequence, Phase
-from snake_bringup.inprocess import InProcessError, TrialSpec, run_trial
-from snake_bringup.twinclimb import climb_on_twin
+from snake_bringup.climb import Phase
+from snake_bringup.engine import Action, Command, Stage
+from snake_bringup.inprocess import InProcessError, InProcessTrial, TrialSpec, run_trial
 from snake_core.config import SnakeConfig, load_config
-from snake_core.signals import JointCommand
 from snake_hw.twin import Twin
 
 
@@ -40,31 +39,43 @@ def test_behind_bump_placement_is_straight_on_the_ground(config: SnakeConfig) ->
     np.testing.assert_allclose(twin.joint_angles(), 0.0, atol=1e-9)
 
 
-def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeConfig) -> None:
-    twin = Twin(config, "i", 0, placement="behind_bump")
-    seq = ClimbSequence(config.robot, config.trial)
+def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeConfig, tmp_path: Path) -> None:
+    # the engine's climb stage, run by the in-process runner, watched action by action
+    trial = InProcessTrial(TrialSpec("P", "i", 0, tmp_path, record=False, start="climb"), config)
+    twin, seq = trial.twin, trial.engine.climb
+    assert seq is not None
     r = config.robot.wheels.radius
     # at each propagation: the wheel that triggered it (at the old bump joint) and where it was
     at_trigger: list[tuple[int, float, float]] = []
     aw_contact_while_pushing: list[int] = []
+    bump_joints = [(twin.time, seq.bump_joint)]
     last: list[Any] = [seq.bump_joint, seq.phase]
 
-    def on_command(command: JointCommand) -> None:
+    def on_action(action: Action) -> None:
+        if not isinstance(action, Command):
+            return
         if seq.phase is Phase.PUSHING:
             aw_contact_while_pushing.append(active_wheel_contacts(twin))
         if seq.bump_joint != last[0] or (seq.phase is not last[1] and seq.phase is Phase.LIFTING):
             wheel = last[0] + 1
             track = twin.wheel_track()
             at_trigger.append((wheel, float(track.x[wheel - 1]), float(track.z[wheel - 1])))
+        if seq.bump_joint != bump_joints[-1][1]:
+            bump_joints.append((twin.time, seq.bump_joint))
         last[:] = [seq.bump_joint, seq.phase]
 
-    result = climb_on_twin(twin, seq, on_command=on_command)
+    trial.on_action = on_action
+    trial.begin()
+    while trial.engine.stage in (Stage.WAITING, Stage.SETUP):
+        trial.step()
+    assert trial.engine.initial_shape is not None
+    initial_shape = np.array(trial.engine.initial_shape)
 
     # one propagation per wheel from wheel 2 to wheel 8 (the last one starts the lift), in order
-    assert result.propagations == config.trial.climb_last_wheel - 1
-    assert [j for _, j in result.bump_joints] == list(range(1, config.trial.climb_last_wheel))
+    assert seq.propagations == config.trial.climb_last_wheel - 1
+    assert [j for _, j in bump_joints] == list(range(1, config.trial.climb_last_wheel))
     assert [w for w, _, _ in at_trigger] == list(range(2, config.trial.climb_last_wheel + 1))
-    times = [t for t, _ in result.bump_joints]
+    times = [t for t, _ in bump_joints]
     assert all(b > a for a, b in itertools.pairwise(times))
     for wheel, x, z in at_trigger:
         # the wheel is at the bump's rear edge, pressed against it and starting up it, not on the flat
@@ -77,14 +88,14 @@ def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeCo
     assert 0.0 <= track.x[7] <= 0.05 and track.z[7] > r + 0.01
     assert track.x[8] < 0.0
     lift = config.robot.active_wheel.lift_angle
-    assert abs(result.initial_shape[9] - lift) < math.radians(3.0)
+    assert abs(initial_shape[9] - lift) < math.radians(3.0)
     assert seq.phase is Phase.DONE and twin.torque_on.all() and twin.wheel_speed == 0.0
+    # then the engine's next stages, at the same tick: the conditions of case i (no load), the controller
+    assert trial.engine.stage is Stage.RUNNING and twin.backward_load == 0.0 and trial.loop.running
     assert active_wheel_contacts(twin) == 0
     assert track.z[10] - twin.terrain.height(np.array([track.x[10]]))[0] > r + 0.03
     # the initial shape conforms to the terrain: every passive wheel within a few mm of it
     assert np.all(np.abs(twin.clearance()) < 0.003), twin.clearance()
-    assert twin.initial_shape is not None
-    np.testing.assert_allclose(twin.initial_shape, result.initial_shape)
     assert twin.stalls == 0
 
 

@@ -21,7 +21,12 @@ def test_twin_trial_nodes_and_parameters(tmp_path: Path) -> None:
         tmp_path / "P+BC(A)_v_s0007"
     )
     meta = json.loads(str(specs["recorder_node"]["metadata"]))
-    assert meta["controller"] == "P+BC(A)" and meta["seed"] == 7 and meta["config_digest"] == load_config().digest()
+    assert (
+        meta["controller"] == "P+BC(A)"
+        and meta["seed"] == "7"
+        and meta["runner"] == "ros"
+        and meta["config_digest"] == load_config().digest()
+    )
 
 
 def test_robot_trial_climbs_by_default(tmp_path: Path) -> None:

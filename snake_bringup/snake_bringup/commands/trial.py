@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from snake_bringup.engine import ResultError
 from snake_bringup.launcher import TrialLauncher, TrialPlan
 from snake_bringup.summary import print_summary, write_pictures
 from snake_core.config import CASE_NAMES, load_config
@@ -62,7 +63,11 @@ def main(args: argparse.Namespace) -> int:
     print(
         f"snake trial: {plan.trial_id} on the {'twin' if args.hardware == 'sim' else 'robot'}, writing {plan.trial_dir}"
     )
-    result = TrialLauncher(plan, config).run()
+    try:
+        result = TrialLauncher(plan, config).run()
+    except ResultError as exc:
+        print(f"snake trial: the trial ran but its result was not saved: {exc}", file=sys.stderr)
+        return 1
     pictures = [] if args.no_picture else write_pictures(plan.trial_dir, config)
     print_summary(plan.trial_dir, result, pictures)
     return 0 if result.outcome != "aborted" else 1

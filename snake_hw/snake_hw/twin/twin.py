@@ -271,19 +271,28 @@ class Twin:
     # ----- the start sequence (S2.2-S2.3) ---------------------------------------------------------
 
     def start(self, settle_time: float | None = None) -> FloatArray:
-        """Settle with the bending joints limp, record the shape, torque on, remove the plate, load on.
+        """``settle`` then ``apply_conditions``: the whole start sequence at once (a trial's engine does them as stages).
 
         Returns the initial shape theta_1..theta_10 (rad, as the encoders report it).
         """
+        shape = self.settle(settle_time)
+        self.apply_conditions()
+        return shape
+
+    def settle(self, settle_time: float | None = None) -> FloatArray:
+        """Settle with the bending joints limp, record the shape, torque back on; returns the shape (rad)."""
         self.set_torque(self.pitch_names[:-1], False)
         self.step(self.config.trial.settle_time if settle_time is None else settle_time)
         shape = self._quantise(self.data.qpos[self._qadr])
         self.initial_shape = shape
         self.set_torque((), True)
-        if self.plate_present:
-            self._set_plate(False)
-        self.set_backward_load(self.case.backward_load)
         return shape.copy()
+
+    def apply_conditions(self, remove_plate: bool = True, backward_load: float | None = None) -> None:
+        """The case's trial conditions (S2.3): the plate removed (case iv), the backward load on (ii, iii), in N."""
+        if remove_plate:
+            self.remove_plate()
+        self.set_backward_load(self.case.backward_load if backward_load is None else backward_load)
 
     def _set_plate(self, present: bool) -> None:
         """The plate's contact switched on or off: MuJoCo cannot delete a geom, but can stop testing it."""

@@ -34,6 +34,11 @@ setup(
             "campaign = snake_bringup.commands.campaign",
             "bench = snake_bringup.commands.bench",
             "demo = snake_bringup.commands.demo",
+            "bag = snake_bringup.commands.bag",
+        ],
+        "snake.bag_commands": [
+            "info = snake_bringup.commands.bag_info",
+            "repair = snake_bringup.commands.bag_repair",
         ],
     },
 )

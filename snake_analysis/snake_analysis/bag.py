@@ -293,7 +293,11 @@ def read_bag(path: Path) -> BagData:
                 msg = store.deserialize_cdr(raw, conn.msgtype)
                 stamped[conn.topic].append((_stamp(msg), msg))
     except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
-        raise BagError(path, f"unreadable bag, truncated or damaged ({type(exc).__name__}: {exc})") from exc
+        raise BagError(
+            path,
+            f"unreadable bag, truncated or damaged ({type(exc).__name__}: {str(exc)[:200]}); "
+            f"`snake bag repair {path}` writes what is intact beside it",
+        ) from exc
     for topic in TOPICS:
         col.rows[topic] = _sorted(stamped[topic])
         if not col.rows[topic]:

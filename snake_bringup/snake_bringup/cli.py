@@ -4,12 +4,24 @@ from __future__ import annotations
 
 import argparse
 import sys
+import typing
 from importlib.metadata import entry_points
 from typing import Protocol
 
 from snake_core.config import ConfigError
+from snake_core.config._load import clip
 
 GROUP = "snake.commands"
+MAX_MESSAGE = 600  # argparse repeats bad values (invalid choice, unrecognized arguments): keep it short
+INTERNAL_ERROR = 70  # EX_SOFTWARE: a bug of ours, reported in one line rather than a traceback
+
+
+class SnakeParser(argparse.ArgumentParser):
+    """An ArgumentParser whose error message stays short whatever was typed."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {clip(message, MAX_MESSAGE)}\n")
 
 
 class Command(Protocol):
@@ -23,7 +35,7 @@ class Command(Protocol):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = SnakeParser(
         prog="snake",
         description="Run, record and analyse trials of the vertical-bending snake robot.",
     )
@@ -42,15 +54,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one subcommand; returns its exit code (2: bad input, named; 70: a bug of ours, in one line)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or the parser's own clear error
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    name = f"snake {args.command}"
     try:
         return int(args._command.main(args))
     except ConfigError as exc:
-        print(f"snake {args.command}: config error: {exc}", file=sys.stderr)
+        print(f"{name}: config error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"snake {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a folder that cannot be created, a disk that is full
+        where = f" ({clip(str(exc.filename), 200)})" if exc.filename else ""
+        print(f"{name}: {exc.strerror or clip(str(exc), 300)}{where}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        print(f"{name}: internal error, please report: {type(exc).__name__}: {clip(str(exc), 300)}", file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 if __name__ == "__main__":

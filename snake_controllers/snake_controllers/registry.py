@@ -7,7 +7,7 @@ from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 from typing import Any
 
-from snake_core.config import ConfigError, SnakeConfig, config_dir, load_dataclass, read_yaml
+from snake_core.config import ConfigError, SnakeConfig, load_dataclass, read_yaml
 
 GROUP = "snake_controllers.controllers"
 
@@ -63,13 +63,13 @@ def params_for(config: SnakeConfig, name: str, file: str | Path | None = None) -
     """The validated parameters of controller ``name`` from ``controllers.params`` in config."""
     cls = load(name)
     data = config.controllers.params.get(name, {})
-    origin = file or (config_dir() / "controllers.yaml")
+    origin = file or config.source("controllers")
     return load_dataclass(cls.Params, data, origin, f"controllers.params.{name}")
 
 
 def validate_params(config: SnakeConfig, file: str | Path | None = None) -> None:
     """Check every entry of ``controllers.params`` against its plugin; raise ConfigError on the first fault."""
-    origin = str(file or (config_dir() / "controllers.yaml"))
+    origin = str(file or config.source("controllers"))
     registered = names()
     for name in config.controllers.params:
         if name not in registered:

@@ -208,9 +208,11 @@ def test_repair_of_a_killed_bag_keeps_every_closed_chunk(tmp_path: Path) -> None
     with AnyReader([bag]) as reader:
         values = [reader.deserialize(raw, c.msgtype).header.stamp.sec for c, _, raw in reader.messages()]
     assert values == list(range(40))
-    with w.mcap_path.open("rb") as f:
+    # the repaired file lies beside the original, which repair never changes
+    assert report.output is not None and report.output.parent == bag and w.mcap_path.read_bytes() == whole[:cut]
+    with report.output.open("rb") as f:
         assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == 40
-    assert scan(w.mcap_path).complete
+    assert scan(report.output).complete and not scan(w.mcap_path).complete
     assert repair(bag).was_complete  # a second repair finds nothing to do
 
 

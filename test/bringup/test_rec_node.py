@@ -319,7 +319,8 @@ def test_full_rate_sim_trial_is_recorded_whole(node: Any, tmp_path: Path) -> Non
 
     # Every topic, at its count and rate, with the values published, through both readers.
     got, conns = read_rosbags(bag)
-    decoded = read_mcap(bag / "bag_0.mcap")
+    assert report.output is not None  # beside the original, which stays as the kill left it
+    decoded = read_mcap(report.output)
     for topic, rate in RATES.items():
         ours = [(t, m) for t, m in got[topic] if topic != "/diagnostics" or m.status[0].name == "twin"]
         assert len(ours) == graph.sent[topic], topic
@@ -455,7 +456,8 @@ def test_kill_keeps_every_closed_chunk_and_repair_makes_it_a_bag(node: Any, tmp_
     assert info.custom_data["controller"] == "P+HC" and info.custom_data["seed"] == "3"
     got, _ = read_rosbags(bag)
     assert_prefix(got, graph, acknowledged)
-    decoded = read_mcap(bag / "bag_0.mcap")
+    assert report.output is not None  # beside the original, which stays as the kill left it
+    decoded = read_mcap(report.output)
     assert {t: len(v) for t, v in decoded.items()} == counts
     doc = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert doc["message_count"] == sum(counts.values())

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from snake_core.argtypes import out_dir
+
 HELP = "analyse trial bags: the paper's metrics (S3.1, S4), S3.3 statistics, CSV, figures and a report"
 
 
@@ -18,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=out_dir,
         default=None,
         help="where to write CSV, PNG and report.md/report.html (default: BAG_OR_DIR/analysis)",
     )

@@ -8,39 +8,42 @@ import time
 from pathlib import Path
 
 from snake_bringup.campaign import Progress, default_controllers, outcome_reasons, plan, run_campaign, success_table
+from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
+from snake_core.argtypes import names as name_list
 from snake_core.config import CASE_NAMES, load_config
 
 HELP = "run many twin trials in-process (resumable, parallel), then analyse them into a report"
 
 
-def _names(text: str) -> list[str]:
-    return [n.strip() for n in text.split(",") if n.strip()]
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--controllers", type=_names, default=None, help="comma-separated controller names (default: the paper's eight)"
+        "--controllers",
+        type=name_list,
+        default=None,
+        help="comma-separated controller names (default: the paper's eight)",
     )
     parser.add_argument(
-        "--cases", type=_names, default=list(CASE_NAMES), help="comma-separated cases (default: i,ii,iii,iv,v)"
+        "--cases", type=name_list, default=list(CASE_NAMES), help="comma-separated cases (default: i,ii,iii,iv,v)"
     )
     parser.add_argument(
-        "--trials", type=int, default=5, help="trials per controller and case, one seed each (default 5)"
+        "--trials", type=positive_int, default=5, help="trials per controller and case, one seed each (default 5)"
     )
-    parser.add_argument("--jobs", type=int, default=1, help="trials run in parallel (default 1)")
+    parser.add_argument("--jobs", type=int_range(1, 1024), default=1, help="trials run in parallel (default 1)")
     parser.add_argument(
-        "--out", type=Path, default=Path("runs/campaign"), help="campaign folder (default runs/campaign)"
+        "--out", type=out_dir, default=Path("runs/campaign"), help="campaign folder (default runs/campaign)"
     )
     parser.add_argument(
-        "--seed-base", type=int, default=0, help="seed of each controller and case's first trial (default 0)"
+        "--seed-base", type=seed, default=0, help="seed of each controller and case's first trial (default 0)"
     )
     parser.add_argument(
         "--max-duration",
-        type=float,
+        type=duration,
         default=0.0,
         help="end each trial after this many seconds (default: trial.max_duration)",
     )
-    parser.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    parser.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     parser.add_argument("--no-analysis", action="store_true", help="run the trials only")
 
 

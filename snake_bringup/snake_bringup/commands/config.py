@@ -8,6 +8,7 @@ from pathlib import Path
 
 import yaml
 
+from snake_core.argtypes import existing_dir
 from snake_core.config import ConfigError, check_file, config_dir, load_config, read_yaml, to_plain
 
 HELP = "validate the config files (check) or print the loaded values in SI units (show)"
@@ -28,13 +29,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="YAML files to check (default: every file in the config directory)",
     )
-    check.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    check.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     show = sub.add_parser(
         "show",
         help="print the loaded config in SI units",
         description="Print every section as loaded, with units converted to SI.",
     )
-    show.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    show.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     show.add_argument("section", nargs="?", default=None, help="only this section (robot, motors, ...)")
 
 

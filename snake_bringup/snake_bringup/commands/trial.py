@@ -9,6 +9,7 @@ from pathlib import Path
 from snake_bringup.engine import ResultError
 from snake_bringup.launcher import TrialLauncher, TrialPlan
 from snake_bringup.summary import print_summary, write_pictures
+from snake_core.argtypes import duration, existing_dir, out_dir, seed
 from snake_core.config import CASE_NAMES, load_config
 
 HELP = "run one trial (twin or robot) through the ROS graph, record it, and summarise it"
@@ -20,9 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--hardware", choices=("sim", "real"), default="sim", help="the MuJoCo twin (default) or the robot"
     )
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="folder for the trial folder (default: runs)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the twin (default 0)")
-    parser.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    parser.add_argument("--out", type=out_dir, default=Path("runs"), help="folder for the trial folder (default: runs)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of the twin (default 0)")
+    parser.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     parser.add_argument(
         "--start",
         choices=("settle", "climb", "none"),
@@ -34,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--max-duration",
-        type=float,
+        type=duration,
         default=0.0,
         help="end the trial after this many seconds (default: trial.max_duration)",
     )

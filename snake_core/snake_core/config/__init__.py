@@ -11,9 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from snake_core.config._load import ConfigError, load_dataclass, spec, to_plain
+from snake_core.config._yaml import load_yaml_file, parse_yaml
 from snake_core.config.controllers import ControllersConfig
 from snake_core.config.hardware import FsrCalibration, MotorsConfig, SensorsConfig
 from snake_core.config.robot import RobotConfig
@@ -29,6 +28,7 @@ __all__ = [
     "config_dir",
     "load_config",
     "load_dataclass",
+    "parse_yaml",
     "spec",
     "to_plain",
 ]
@@ -51,6 +51,11 @@ class SnakeConfig:
     def case(self, name: str) -> CaseConfig:
         return self.cases.get(name)
 
+    def source(self, section: str) -> str:
+        """The file a section was read from (what an error about its values names)."""
+        sources: dict[str, str] = getattr(self, "_sources", {})
+        return sources.get(section) or str(config_dir() / f"{section}.yaml")
+
     def digest(self) -> str:
         """A short hash of the loaded values, recorded with every trial."""
         text = json.dumps(to_plain(self), sort_keys=True, default=str)
@@ -72,15 +77,8 @@ def config_dir() -> Path:
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
-    """One config file as a mapping of section name to raw data."""
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(str(path), "(file)", f"unreadable ({exc.strerror})", "a readable YAML file") from exc
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
-        raise ConfigError(str(path), "(syntax)", f"invalid YAML at {where}", "well-formed YAML") from exc
+    """One config file as a mapping of section name to raw data (strict: see _yaml)."""
+    data = load_yaml_file(Path(path))
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -91,7 +89,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
         if key not in SECTIONS:
             import difflib
 
-            close = difflib.get_close_matches(str(key), SECTIONS, n=1)
+            close = difflib.get_close_matches(str(key)[:60], SECTIONS, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ConfigError(str(path), str(key), "an unknown section", "the sections " + ", ".join(SECTIONS) + hint)
     return data
@@ -152,7 +150,10 @@ def load_config(
     values: dict[str, Any] = {
         name: load_dataclass(_SECTION_TYPES[name], data, path, name) for name, (path, data) in sections.items()
     }
-    return SnakeConfig(**values)
+    config = SnakeConfig(**values)
+    # not a field: the digest and `config show` describe values, not where they came from
+    object.__setattr__(config, "_sources", {name: str(path) for name, (path, _) in sections.items()})
+    return config
 
 
 _SECTION_TYPES: dict[str, type] = {

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import reprlib
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -14,15 +15,48 @@ from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 T = TypeVar("T")
 
 
+# Bounds on what an error message repeats of hostile input, so a message stays short (< 2 kB) and
+# cheap to build whatever the file holds.
+MAX_FILE_TEXT = 300
+MAX_KEY_TEXT = 200
+MAX_FOUND_TEXT = 200
+MAX_ALLOWED_TEXT = 900
+
+
+def clip(text: str, limit: int) -> str:
+    """text, or its head and tail around an ellipsis when longer than limit."""
+    if len(text) <= limit:
+        return text
+    keep = max(limit - 25, 10)
+    return f"{text[: keep * 2 // 3]}...({len(text)} chars)...{text[-(keep // 3) :]}"
+
+
 class ConfigError(Exception):
     """A config value is missing, misspelt, of the wrong type or unit, or out of range."""
 
     def __init__(self, file: str, key: str, found: str, allowed: str) -> None:
-        self.file = file
-        self.key = key
-        self.found = found
-        self.allowed = allowed
-        super().__init__(f"{file}: {key}: found {found}; allowed: {allowed}")
+        self.file = clip(str(file), MAX_FILE_TEXT)
+        self.key = clip(str(key), MAX_KEY_TEXT)
+        self.found = clip(str(found), MAX_FOUND_TEXT)
+        self.allowed = clip(str(allowed), MAX_ALLOWED_TEXT)
+        super().__init__(f"{self.file}: {self.key}: found {self.found}; allowed: {self.allowed}")
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 2
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 4
+_REPR.maxstring = _REPR.maxother = 80
+_REPR.maxlong = 40
+
+
+def short_repr(value: object) -> str:
+    """A repr of at most ~100 characters whose cost does not grow with the value (an alias bomb, a huge int)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"an integer of {value.bit_length()} bits"
+    try:
+        return clip(_REPR.repr(value), 120)
+    except (ValueError, RecursionError):
+        return f"a {type(value).__name__}"
 
 
 # Units a quantity may be written in, per SI unit; values convert to the SI unit on load.
@@ -52,10 +86,24 @@ def spec(
     le: float | None = None,
     lt: float | None = None,
     length: int | None = None,
+    unit_required: bool = False,
     doc: str = "",
 ) -> Any:
-    """A dataclass field with the unit, bounds and documentation the loader checks."""
-    metadata = {"unit": unit, "ge": ge, "gt": gt, "le": le, "lt": lt, "length": length, "doc": doc}
+    """A dataclass field with the unit, bounds and documentation the loader checks.
+
+    ``unit_required``: a plain nonzero number is refused, because people write this quantity in a
+    unit other than the SI one (``stuck_distance: 5`` meant 5 mm, not 5 m).
+    """
+    metadata = {
+        "unit": unit,
+        "ge": ge,
+        "gt": gt,
+        "le": le,
+        "lt": lt,
+        "length": length,
+        "unit_required": unit_required,
+        "doc": doc,
+    }
     if isinstance(default, (list, dict)):
         frozen = tuple(default) if isinstance(default, list) else default
         return dataclasses.field(default_factory=lambda: frozen, metadata=metadata, kw_only=True)
@@ -96,6 +144,9 @@ def _describe(tp: Any) -> str:
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp, str(tp))
 
 
+# Integers beyond this lose their value as floats; none of our settings comes near it.
+MAX_INT = 2**53
+
 _BOUNDS: dict[str, typing.Callable[[float, float], bool]] = {
     "gt": lambda x, b: x > b,
     "ge": lambda x, b: x >= b,
@@ -115,14 +166,20 @@ class _Loader:
         self.file = file
 
     def fail(self, key: str, found: object, allowed: str) -> typing.NoReturn:
-        raise ConfigError(self.file, key, found if isinstance(found, Note) else repr(found), allowed)
+        raise ConfigError(self.file, key, found if isinstance(found, Note) else short_repr(found), allowed)
 
     def quantity(self, value: Any, key: str, meta: Mapping[str, Any]) -> float:
         unit = meta.get("unit")
         if isinstance(value, bool):
             self.fail(key, value, "a number" + (f" in {unit}" if unit else ""))
         if isinstance(value, (int, float)):
-            number = float(value)
+            if meta.get("unit_required") and value != 0:
+                example = ", ".join(f"'{value:g} {u}'" for u in UNITS.get(unit or "", {}))
+                self.fail(key, value, f"a quantity with its unit, one of {example} (a plain number is ambiguous here)")
+            try:
+                number = float(value)
+            except OverflowError:
+                self.fail(key, value, "a finite number")
         elif isinstance(value, str):
             text = value.strip()
             head, _, tail = text.partition(" ")
@@ -183,8 +240,10 @@ class _Loader:
         if tp is int:
             if isinstance(value, bool) or not isinstance(value, int):
                 self.fail(key, value, "an integer")
-            number = self.quantity(value, key, meta)
-            return int(number)
+            if abs(value) > MAX_INT:
+                self.fail(key, value, f"an integer of magnitude at most 2**53 ({_allowed_range(meta)})")
+            self.quantity(value, key, meta)
+            return value
         if tp is bool:
             if not isinstance(value, bool):
                 self.fail(key, value, "true or false")
@@ -207,7 +266,7 @@ class _Loader:
         hints = get_type_hints(cls)
         for name in data:
             if name not in fields:
-                close = difflib.get_close_matches(str(name), fields, n=1)
+                close = difflib.get_close_matches(clip(str(name), 60), fields, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 self.fail(f"{prefix}{name}", Note("an unknown key"), "the keys " + ", ".join(fields) + hint)
         kwargs: dict[str, Any] = {}

@@ -39,14 +39,24 @@ class MotorsConfig:
     yaw_zero: tuple[int, ...] = spec([2048] * (N_PITCH - 1), ge=0, le=4095, length=N_PITCH - 1)
     yaw_direction: tuple[int, ...] = spec([1] * (N_PITCH - 1), ge=-1, le=1, length=N_PITCH - 1)
     active_wheel_direction: int = spec(1, ge=-1, le=1, doc="+1 when a positive Goal Velocity drives forward")
-    yaw_limit: float = spec(0.35, unit="rad", gt=0.0, le=3.14, doc="yaw goals are clamped to +-this")
+    yaw_limit: float = spec(
+        0.35, unit="rad", gt=0.0, le=3.14, unit_required=True, doc="yaw goals are clamped to +-this"
+    )
     velocity_limit: float = spec(4.0, unit="rad/s", gt=0.0, le=20.0, doc="largest goal velocity (active wheel)")
     min_firmware: int = spec(38, ge=0, le=255, doc="lowest Firmware Version (addr 6) accepted at start")
     fast_sync_read: bool = spec(True, doc="use Fast Sync Read (0x8A) where every servo's firmware has it")
+    # 0 would disable the watchdog (addr 98), so a hung host would leave goals acting: refused.
     bus_watchdog: float = spec(
-        0.1, unit="s", ge=0.0, le=2.54, doc="Bus Watchdog (addr 98, 20 ms steps): servos stop when the host is silent"
+        0.1,
+        unit="s",
+        ge=0.02,
+        le=2.54,
+        unit_required=True,
+        doc="Bus Watchdog (addr 98, 20 ms steps): servos stop when the host is silent",
     )
-    latency_timer: float = spec(0.001, unit="s", ge=0.001, le=0.016, doc="USB-serial latency timer to request")
+    latency_timer: float = spec(
+        0.001, unit="s", ge=0.001, le=0.016, unit_required=True, doc="USB-serial latency timer to request"
+    )
     retry_budget: float = spec(
         0.012, unit="s", ge=0.0, le=0.5, doc="time one cycle may spend retrying a failed read before giving up"
     )

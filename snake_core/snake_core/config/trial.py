@@ -15,13 +15,25 @@ class TrialConfig:
 
     max_duration: float = spec(180.0, unit="s", gt=0.0, le=3600.0, doc="a trial that reaches this ends as a failure")
     stuck_time: float = spec(15.0, unit="s", gt=0.0, doc="no forward progress for this long (S2.3)")
-    stuck_distance: float = spec(0.005, unit="m", gt=0.0, doc="progress smaller than this counts as none")
+    stuck_distance: float = spec(
+        0.005, unit="m", gt=0.0, le=1.0, unit_required=True, doc="progress smaller than this counts as none"
+    )
     periodic_cycles: int = spec(2, ge=0, doc="cycles of periodic motion required before 'stuck' ends a trial")
     flip_pitch: float = spec(
-        math.radians(80.0), unit="rad", gt=0.0, le=math.pi, doc="a link steeper than this risks flipping over"
+        math.radians(80.0),
+        unit="rad",
+        gt=0.0,
+        le=math.pi,
+        unit_required=True,
+        doc="a link steeper than this risks flipping over",
     )
     self_collision_angle: float = spec(
-        math.radians(100.0), unit="rad", gt=0.0, le=math.pi, doc="a joint bent further risks self-collision"
+        math.radians(100.0),
+        unit="rad",
+        gt=0.0,
+        le=math.pi,
+        unit_required=True,
+        doc="a joint bent further risks self-collision",
     )
     stall_wait: float = spec(10.0, unit="s", gt=0.0, doc="no progress for this long after a motor stall ends the trial")
     settle_time: float = spec(3.0, unit="s", gt=0.0, le=60.0, doc="torques off while the body settles onto the terrain")
@@ -31,7 +43,12 @@ class TrialConfig:
     liveness_timeout: float = spec(2.0, unit="s", gt=0.0, le=60.0, doc="a node silent this long aborts the trial")
     status_rate: float = spec(10.0, unit="Hz", gt=0.0, le=100.0, doc="rate of /trial_status and of the rule checks")
     climb_pitch: float = spec(
-        math.radians(30.0), unit="rad", gt=0.0, le=math.pi / 2, doc="S2.2: the joint at the bump pitches up this far"
+        math.radians(30.0),
+        unit="rad",
+        gt=0.0,
+        le=math.pi / 2,
+        unit_required=True,
+        doc="S2.2: the joint at the bump pitches up this far",
     )
     climb_contact_force: float = spec(
         0.3, unit="N", gt=0.0, le=20.0, doc="S2.2: a wheel pushing the bump harder than this triggers propagation"

@@ -13,6 +13,7 @@ from typing import IO
 
 import serial
 
+from snake_core.argtypes import duration, existing_dir, existing_path
 from snake_core.config import ConfigError, load_config
 from snake_core.fsr import G, resistance_from_voltage
 from snake_hw.bridge.protocol import N_FSR, LineError, LineSplitter, parse_line
@@ -129,11 +130,15 @@ def write_calibration(path: Path, fits: Sequence[tuple[float, float, float | Non
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("what", choices=["fsr"], help="what to calibrate")
     parser.add_argument("--port", default=None, help="serial device of the FSR board (default: sensors.port)")
-    parser.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    parser.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     parser.add_argument("--sensors", default="1-20", help="FSRs to calibrate, e.g. 1-20 or 3,4")
-    parser.add_argument("--settle", type=float, default=5.0, help="s to wait after each load change (S1.5: 5)")
-    parser.add_argument("--window", type=float, default=0.5, help="s of lines averaged per reading")
-    parser.add_argument("--answers", type=Path, default=None, help="file answering each prompt (default: stdin)")
+    parser.add_argument("--settle", type=duration, default=5.0, help="s to wait after each load change (S1.5: 5)")
+    parser.add_argument("--window", type=duration, default=0.5, help="s of lines averaged per reading")
+    parser.add_argument(
+        "--answers", type=existing_path, default=None, help="file answering each prompt (default: stdin)"
+    )
     parser.add_argument(
         "--output", type=Path, default=None, help="where to write (default: <config>/fsr_calibration.yaml)"
     )
@@ -144,9 +149,17 @@ def _sensors(text: str) -> list[int]:
     for part in text.split(","):
         lo, _, hi = part.partition("-")
         try:
+            if len(part) > 12:
+                raise ValueError
             a, b = int(lo), int(hi or lo)
         except ValueError:
-            raise CalibrationError(f"--sensors {text!r}: {part!r} is not a number or a range like 3-4") from None
+            raise CalibrationError(
+                f"--sensors {text[:40]!r}: {part[:20]!r} is not a number or a range like 3-4"
+            ) from None
+        if not (1 <= a <= N_FSR and 1 <= b <= N_FSR):  # before expanding: 1-999999999 must not fill memory
+            raise CalibrationError(
+                f"--sensors {text[:40]!r}: FSR {a if not 1 <= a <= N_FSR else b} is outside 1..{N_FSR}"
+            )
         chosen += range(a, b + 1)
     bad = [i for i in chosen if not 1 <= i <= N_FSR]
     if bad:

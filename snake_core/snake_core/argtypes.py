@@ -1,0 +1,111 @@
+"""argparse `type=` checkers for the ``snake`` subcommands: a bad value is the parser's clear error, never a traceback."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from snake_core.config._load import clip
+
+MAX_COUNT = 1_000_000  # trials, jobs: far past anything a machine runs, far below what overflows
+MAX_SEED = 2**32 - 1  # numpy's SeedSequence takes any int, but seeds name trial folders: keep them short
+
+
+def _shown(text: str) -> str:
+    return repr(clip(text, 80))
+
+
+def _integer(text: str) -> int:
+    try:
+        # int() refuses more than 4300 digits itself; a length check keeps that cheap and the message ours
+        if len(text) > 30:
+            raise ValueError
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not an integer") from None
+
+
+def int_range(lo: int, hi: int) -> Callable[[str], int]:
+    """An integer in [lo, hi]."""
+
+    def check(text: str) -> int:
+        value = _integer(text)
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is not between {lo} and {hi}")
+        return value
+
+    check.__name__ = "integer"
+    return check
+
+
+positive_int = int_range(1, MAX_COUNT)
+seed = int_range(0, MAX_SEED)
+
+
+def duration(text: str) -> float:
+    """A finite, non-negative number of seconds (0: the config's own value)."""
+    try:
+        if len(text) > 40:
+            raise ValueError
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a number of seconds") from None
+    if not math.isfinite(value) or value < 0.0 or value > 86_400.0:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not between 0 and 86400 s")
+    return value
+
+
+def _path(text: str) -> Path:
+    if not text or "\x00" in text:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a path")
+    return Path(text)
+
+
+def out_dir(text: str) -> Path:
+    """A folder to write into: absent (it is created) or a directory, never a file."""
+    path = _path(text)
+    try:
+        if path.exists() and not path.is_dir():
+            raise argparse.ArgumentTypeError(f"{_shown(text)} is a file, not a folder")
+        for parent in path.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise argparse.ArgumentTypeError(f"{_shown(text)}: {_shown(str(parent))} is a file, not a folder")
+                break
+    except OSError as exc:  # a name too long, a permission denied on the way
+        raise argparse.ArgumentTypeError(f"{_shown(text)}: {exc.strerror}") from None
+    return path
+
+
+def existing_dir(text: str) -> Path:
+    """A directory that exists."""
+    path = _path(text)
+    try:
+        ok = path.is_dir()
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{_shown(text)}: {exc.strerror}") from None
+    if not ok:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a directory")
+    return path
+
+
+def existing_path(text: str) -> Path:
+    """A file or directory that exists."""
+    path = _path(text)
+    try:
+        ok = path.exists()
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{_shown(text)}: {exc.strerror}") from None
+    if not ok:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} does not exist")
+    return path
+
+
+def names(text: str) -> list[str]:
+    """A comma-separated list of names, at least one."""
+    found = [n.strip() for n in text.split(",") if n.strip()]
+    if not found:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} names nothing")
+    return found

@@ -79,28 +79,25 @@ def out_dir(text: str) -> Path:
     return path
 
 
-def existing_dir(text: str) -> Path:
-    """A directory that exists."""
+def _existing(text: str, test: Callable[[Path], bool], what: str) -> Path:
     path = _path(text)
     try:
-        ok = path.is_dir()
+        ok = test(path)
     except OSError as exc:
         raise argparse.ArgumentTypeError(f"{_shown(text)}: {exc.strerror}") from None
     if not ok:
-        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a directory")
+        raise argparse.ArgumentTypeError(f"{_shown(text)} {what}")
     return path
+
+
+def existing_dir(text: str) -> Path:
+    """A directory that exists."""
+    return _existing(text, Path.is_dir, "is not a directory")
 
 
 def existing_path(text: str) -> Path:
     """A file or directory that exists."""
-    path = _path(text)
-    try:
-        ok = path.exists()
-    except OSError as exc:
-        raise argparse.ArgumentTypeError(f"{_shown(text)}: {exc.strerror}") from None
-    if not ok:
-        raise argparse.ArgumentTypeError(f"{_shown(text)} does not exist")
-    return path
+    return _existing(text, Path.exists, "does not exist")
 
 
 def names(text: str) -> list[str]:

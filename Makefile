@@ -11,7 +11,7 @@ PKG_SOURCES := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package
 COLCON_PATHS := . snake_msgs $(PACKAGES)
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: all setup test demo bench lint typecheck pytest colcon-check lock clean
+.PHONY: all setup test demo bench lint typecheck pytest colcon-check lock clean firmware
 
 all: test
 
@@ -52,7 +52,12 @@ lint: setup
 typecheck: setup
 	$(VENV)/bin/mypy
 
-pytest: setup
+# The sensor board's firmware (.hex for avrdude, .elf for simavr) and its simavr harness, in build/firmware.
+firmware:
+	@sh firmware/tools/debs.sh
+	@$(MAKE) --no-print-directory -C firmware OUT=$(CURDIR)/build/firmware
+
+pytest: setup firmware
 	$(VENV)/bin/pytest
 
 # The README's colcon build, in a scratch workspace: a broken package.xml or setup.py fails here.

@@ -44,6 +44,7 @@ class BridgeNode(Node):
         self.connected = False
         self.last_good = time.monotonic()
         self.reported = (0, 0, 0)
+        self.reported_health = self.core.health()
         self.reader = SerialLineReader(
             port or cfg.sensors.port,
             cfg.sensors.baud,
@@ -51,6 +52,7 @@ class BridgeNode(Node):
             self.now,
             self._on_port,
             cfg.sensors.reopen_period,
+            self.core.greeting(),
         )
         self.create_timer(period, self.publish_diagnostics)
         self.reader.start()
@@ -84,6 +86,10 @@ class BridgeNode(Node):
             self.last_good = time.monotonic()
             contact, imu = out
             self.contact_pub.publish(contact_to_msg(contact))
+            if imu is None:  # the board has no orientation for this line: health() says why
+                if self.core.health() != self.reported_health:
+                    self.publish_diagnostics()
+                return
             self.imu_pub.publish(imu_to_msg(imu))
             with self.lock:
                 theta = [self.theta.get(n) for n in PITCH_NAMES]
@@ -93,7 +99,7 @@ class BridgeNode(Node):
                     link_pitches_to_msg(self.core.link_pitches(imu, [float(t) for t in theta if t is not None]))
                 )
         counts = (stats.corrupt, stats.dropped, stats.late)
-        if counts != self.reported:
+        if counts != self.reported or self.core.health() != self.reported_health:
             # a fault reaches /diagnostics with the line that showed it, not at the next periodic report
             self.publish_diagnostics()
 
@@ -135,7 +141,21 @@ class BridgeNode(Node):
             hardware_id=self.reader.port,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
         )
-        self.diag_pub.publish(DiagnosticArray(header=header(self.now()), status=[status]))
+        health = self.core.health()
+        self.reported_health = health
+        levels = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
+        fault_values = [KeyValue(key="fault", value=f.code) for f in health.faults[:1]]
+        sensors = DiagnosticStatus(
+            level=levels[health.level],
+            name="fsr_imu_bridge: sensors",
+            message=health.message,
+            hardware_id=self.reader.port,
+            values=fault_values
+            + [KeyValue(key="faults", value=" ".join(f.code for f in health.faults))]
+            + [KeyValue(key="status_word", value=f"{self.core.status:X}")]
+            + [KeyValue(key=f"board_{k}", value=v) for k, v in self.core.info.items()],
+        )
+        self.diag_pub.publish(DiagnosticArray(header=header(self.now()), status=[status, sensors]))
 
 
 def _close(node: BridgeNode) -> None:

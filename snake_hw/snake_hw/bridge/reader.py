@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import serial
 
-from snake_hw.bridge.protocol import LineSplitter
+from snake_hw.bridge.protocol import BOOT_BANNER, LineSplitter
 
 
 class ReaderError(Exception):
@@ -27,6 +27,7 @@ class SerialLineReader:
         clock: Callable[[], float],
         on_state: Callable[[bool, str], None],
         reopen_period: float = 0.5,
+        greeting: bytes = b"",
     ) -> None:
         self.port = port
         self.baud = baud
@@ -34,6 +35,7 @@ class SerialLineReader:
         self.clock = clock
         self.on_state = on_state
         self.reopen_period = reopen_period
+        self.greeting = greeting  # written after every open and every boot banner of the board
         self.connected = False
         self.opens = 0
         self.splitter = LineSplitter()
@@ -70,12 +72,23 @@ class SerialLineReader:
             self.splitter = LineSplitter()
             self.on_state(True, f"{self.port} open")
             try:
+                if self.greeting:
+                    port.write(self.greeting)
+                fresh = True
                 while not self._stop.is_set():
                     data = port.read(4096)
                     if not data:
                         continue
                     arrival = self.clock()
+                    if fresh:
+                        # opening flushes the input: the first bytes may end a line whose start is gone
+                        fresh = False
+                        if not data.startswith(b"$") and b"\n" in data:
+                            data = data[data.index(b"\n") + 1 :]
                     for line in self.splitter.feed(data):
+                        if line.startswith(BOOT_BANNER) and self.greeting:
+                            # the board restarted (a DTR reset on open does that to a Mega): say it again
+                            port.write(self.greeting)
                         self.on_line(line, arrival)
             except (serial.SerialException, OSError) as exc:
                 self.connected = False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import time
@@ -16,7 +17,15 @@ import serial
 from snake_core.argtypes import duration, existing_dir, existing_path
 from snake_core.config import ConfigError, load_config
 from snake_core.fsr import G, resistance_from_voltage
-from snake_hw.bridge.protocol import N_FSR, LineError, LineSplitter, parse_line
+from snake_hw.bridge.protocol import (
+    N_FSR,
+    ST_CALIBRATING,
+    LineError,
+    LineSplitter,
+    Reply,
+    format_command,
+    parse_message,
+)
 
 HELP = "calibrate sensors: `snake calibrate fsr` runs the S1.5 FSR procedure"
 STEP = 0.98  # N, one 100 g mass
@@ -57,16 +66,45 @@ def fit_log_log(forces: Sequence[float], resistances: Sequence[float]) -> tuple[
 
 
 class BoardReader:
-    """Averages one FSR's voltage over a window of lines from the board."""
+    """Averages one FSR's voltage over a window of lines from the board.
 
-    def __init__(self, port: str, baud: int) -> None:
+    Boards running firmware/ are put in calibration mode (``$CAL,<fsr>``: that FSR oversampled 16 times
+    a line); a board that does not acknowledge it (the Python emulator, older sketches) is read as is."""
+
+    def __init__(self, port: str, baud: int, out: IO[str] | None = None) -> None:
         try:
             self.serial = serial.Serial(port, baud, timeout=0.05)
         except (serial.SerialException, OSError) as exc:
             raise CalibrationError(f"cannot open the FSR board at {port}: {exc}") from exc
         self.splitter = LineSplitter()
+        self.out = out
+        self.selected = 0
+        self.cal_mode: bool | None = None  # None until the board has answered (or not) one CAL command
+
+    def _select(self, fsr: int) -> None:
+        """Ask for calibration mode on ``fsr`` (0 ends it); waits up to 1 s for the board's $ACK."""
+        if self.cal_mode is False or fsr == self.selected:
+            return
+        self.serial.write(format_command("CAL", fsr))
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            for line in self.splitter.feed(self.serial.read(4096)):
+                try:
+                    msg = parse_message(line)
+                except LineError:
+                    continue
+                if isinstance(msg, Reply) and msg.tag == "ACK" and msg.fields[:2] == ("CAL", str(fsr)):
+                    self.cal_mode = True
+                    self.selected = fsr
+                    return
+                if isinstance(msg, Reply) and msg.tag == "ERR":
+                    raise CalibrationError(f"the board refused calibration mode: {','.join(msg.fields)}")
+        if self.cal_mode is None and self.out is not None:
+            print("  (the board has no calibration mode: plain 23 Hz lines are averaged)", file=self.out)
+        self.cal_mode = False
 
     def voltage(self, fsr: int, window: float) -> float:
+        self._select(fsr)
         self.serial.reset_input_buffer()
         self.splitter = LineSplitter()
         values: list[float] = []
@@ -75,14 +113,20 @@ class BoardReader:
         while time.monotonic() < deadline or (not values and time.monotonic() < hard):
             for line in self.splitter.feed(self.serial.read(4096)):
                 try:
-                    values.append(parse_line(line).voltages[fsr - 1])
+                    msg = parse_message(line)
                 except LineError:
                     continue
+                if isinstance(msg, Reply) or (self.cal_mode and not msg.status & ST_CALIBRATING):
+                    continue  # a line sampled before the mode switch
+                values.append(msg.voltages[fsr - 1])
         if not values:
             raise CalibrationError("no valid line from the FSR board in 2 s: check the port and the board")
         return sum(values) / len(values)
 
     def close(self) -> None:
+        if self.cal_mode:
+            with contextlib.suppress(CalibrationError, serial.SerialException, OSError):
+                self._select(0)
         self.serial.close()
 
 
@@ -190,7 +234,7 @@ def main(args: argparse.Namespace) -> int:
     fsr = cfg.sensors.fsr
     fits: list[tuple[float, float, float | None]] = [(s.k, s.b, s.r2) for s in cfg.fsr_calibration.sensors]
     try:
-        reader = BoardReader(port, cfg.sensors.baud)
+        reader = BoardReader(port, cfg.sensors.baud, out)
         try:
             for i in sensors:
                 fits[i - 1] = calibrate_sensor(

@@ -15,7 +15,9 @@
  * --pre "imu off" applies an event (without its time) before the first instruction.
  * --speed X paces simulated time at X times wall time (0: as fast as the host allows, the default).
  * --log FILE gets one line per UART line: "<simulated us of its '$'> <line>".
- * Byte flow to the pty is never lost: when the reader falls behind, the simulation waits for it. */
+ * Byte flow to the pty is never lost: when the reader falls behind, the simulation waits for it.
+ * Debugging: SIMBOARD_TRACE_TWI=1 prints every I2C message and status; SIMBOARD_PROFILE=FILE writes a
+ * histogram of sampled program counters (byte addresses, for avr-nm). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>

@@ -39,6 +39,26 @@ uint32_t millis(void)
     return t;
 }
 
+int8_t sleep_until(volatile uint8_t *flag, uint8_t timeout_ms)
+{
+    uint8_t t0 = tick8;
+    for (;;) {
+        cli();
+        if (*flag) {
+            sei();
+            return 0;
+        }
+        if ((uint8_t)(tick8 - t0) > timeout_ms) {
+            sei();
+            return -1;
+        }
+        sleep_enable();
+        sei();
+        sleep_cpu(); /* any interrupt wakes us: the flag's, the tick, a UART byte */
+        sleep_disable();
+    }
+}
+
 void sleep_us(uint16_t us)
 {
     while (us) {
@@ -51,17 +71,7 @@ void sleep_us(uint16_t us)
         OCR2A = (uint8_t)(TCNT2 + ticks);
         TIFR2 = _BV(OCF2A);
         TIMSK2 = _BV(OCIE2A);
-        for (;;) {
-            cli();
-            if (woke) {
-                sei();
-                break;
-            }
-            sleep_enable();
-            sei();
-            sleep_cpu();
-            sleep_disable();
-        }
+        sleep_until(&woke, 2);
         TIMSK2 = 0;
     }
 }

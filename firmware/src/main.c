@@ -45,45 +45,19 @@ static const uint32_t pow10[] PROGMEM = {1000000000UL, 100000000UL, 10000000UL, 
 /* v with at least min_digits digits (leading zeros), and a '.' before the last `decimals` of them */
 static void put_dec(uint32_t v, uint8_t min_digits, uint8_t decimals)
 {
-    uint8_t started = 0;
-    for (uint8_t i = 0; i < 10; i++) {
+    uint8_t i = 0;
+    while (i < 9 && (uint8_t)(10 - i) > min_digits && v < pgm_read_dword(&pow10[i]))
+        i++; /* leading zeros nobody asked for */
+    for (; i < 10; i++) {
         uint32_t p = pgm_read_dword(&pow10[i]);
-        uint8_t digits_left = (uint8_t)(10 - i);
         char d = '0';
         while (v >= p) {
             v -= p;
             d++;
         }
-        if (d != '0' || digits_left <= min_digits)
-            started = 1;
-        if (started) {
-            if (decimals && digits_left == decimals)
-                put_c('.');
-            put_c(d);
-        }
-    }
-}
-
-/* the same for values below 65536 (the voltages) in 16-bit arithmetic */
-static void put_dec16(uint16_t v, uint8_t min_digits, uint8_t decimals)
-{
-    static const uint16_t pow10_16[] PROGMEM = {10000U, 1000U, 100U, 10U, 1U};
-    uint8_t started = 0;
-    for (uint8_t i = 0; i < 5; i++) {
-        uint16_t p = pgm_read_word(&pow10_16[i]);
-        uint8_t digits_left = (uint8_t)(5 - i);
-        char d = '0';
-        while (v >= p) {
-            v = (uint16_t)(v - p);
-            d++;
-        }
-        if (d != '0' || digits_left <= min_digits)
-            started = 1;
-        if (started) {
-            if (decimals && digits_left == decimals)
-                put_c('.');
-            put_c(d);
-        }
+        if (decimals && (uint8_t)(10 - i) == decimals)
+            put_c('.');
+        put_c(d);
     }
 }
 
@@ -175,7 +149,7 @@ static void sample(uint32_t board_ms)
     put_u32(board_ms);
     for (uint8_t i = 0; i < N_FSR; i++) {
         put_c(',');
-        put_dec16(v[i], 5, 4); /* 0.1 mV units -> V with 4 decimals */
+        put_dec(v[i], 5, 4); /* 0.1 mV units -> V with 4 decimals */
     }
     for (uint8_t i = 0; i < 4; i++) {
         /* 1 unit = 1/16384 (BNO055 datasheet 3.6.5.5) -> 5 decimals, rounded half away from zero */
@@ -253,31 +227,33 @@ static uint8_t handle_command(void)
         send_info(0);
         return 0;
     }
-    if (strncmp(body, "RATE,", 5) == 0) {
-        int16_t hz = parse_number(body + 5);
-        if (hz < MIN_RATE_HZ || hz > MAX_RATE_HZ) {
-            reply_error("RATE wants 1..50 Hz");
+    /* NAME,<number> commands: the value's range, where it goes, and whether the schedule restarts */
+    static const struct {
+        const char *name;
+        int16_t lo, hi;
+        uint8_t *target;
+        uint8_t restart;
+        const char *range;
+    } setters[] = {
+        {"RATE,", MIN_RATE_HZ, MAX_RATE_HZ, &rate_hz, 1, "RATE wants 1..50 Hz"},
+        {"CAL,", 0, N_FSR, &cal_fsr, 0, "CAL wants FSR 1..20, or 0 to end"},
+    };
+    for (uint8_t i = 0; i < sizeof setters / sizeof setters[0]; i++) {
+        uint8_t n = (uint8_t)strlen(setters[i].name);
+        if (strncmp(body, setters[i].name, n) != 0)
+            continue;
+        int16_t v = parse_number(body + n);
+        if (v < setters[i].lo || v > setters[i].hi) {
+            reply_error(setters[i].range);
             return 0;
         }
-        rate_hz = (uint8_t)hz;
+        *setters[i].target = (uint8_t)v;
         len = 0;
-        put_s("$ACK,RATE,");
-        put_u32(rate_hz);
+        put_s("$ACK,");
+        put_s(setters[i].name);
+        put_u32((uint32_t)v);
         send_line();
-        return 1;
-    }
-    if (strncmp(body, "CAL,", 4) == 0) {
-        int16_t fsr = parse_number(body + 4);
-        if (fsr < 0 || fsr > N_FSR) {
-            reply_error("CAL wants FSR 1..20, or 0 to end");
-            return 0;
-        }
-        cal_fsr = (uint8_t)fsr;
-        len = 0;
-        put_s("$ACK,CAL,");
-        put_u32(cal_fsr);
-        send_line();
-        return 0;
+        return setters[i].restart;
     }
     reply_error("unknown command");
     return 0;

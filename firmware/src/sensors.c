@@ -3,7 +3,6 @@
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <avr/sleep.h>
 
 #include "board.h"
 #include "clock.h"
@@ -58,18 +57,7 @@ static uint16_t mega_read(uint8_t pin)
     ADMUX = (uint8_t)(pin & 0x07); /* REFS = 00: AREF pin */
     adc_done = 0;
     ADCSRA |= _BV(ADSC) | _BV(ADIE);
-    uint8_t t0 = tick8;
-    for (;;) {
-        cli();
-        if (adc_done || (uint8_t)(tick8 - t0) > 2) {
-            sei();
-            break;
-        }
-        sleep_enable();
-        sei();
-        sleep_cpu();
-        sleep_disable();
-    }
+    sleep_until(&adc_done, 2);
     ADCSRA &= (uint8_t)~_BV(ADIE);
     return ADC;
 }

@@ -4,7 +4,6 @@
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <avr/sleep.h>
 #include <util/twi.h>
 
 #include "board.h"
@@ -28,22 +27,8 @@ static int8_t go(uint8_t bits)
 {
     twi_done = 0;
     TWCR = (uint8_t)(_BV(TWINT) | _BV(TWEN) | _BV(TWIE) | bits);
-    uint8_t t0 = tick8;
-    for (;;) {
-        cli();
-        if (twi_done) {
-            sei();
-            return 0;
-        }
-        if ((uint8_t)(tick8 - t0) >= TWI_TIMEOUT_MS) {
-            sei();
-            break;
-        }
-        sleep_enable();
-        sei();
-        sleep_cpu();
-        sleep_disable();
-    }
+    if (sleep_until(&twi_done, TWI_TIMEOUT_MS) == 0)
+        return 0;
     /* a held bus: reset the unit so the next transfer starts clean */
     TWCR = 0;
     TWCR = _BV(TWEN);

@@ -36,10 +36,10 @@ def firmware() -> Path:
 class SimBoard:
     """simboard running the firmware: events go to its stdin, every UART line lands in its log."""
 
-    def __init__(self, tmp: Path, pre: list[str], speed: float, duration: float = 0.0) -> None:
+    def __init__(self, tmp: Path, pre: list[str], speed: float, duration: float = 0.0, events: str = "-") -> None:
         self.path = tmp / "ttyACM_sim"
         self.log_path = tmp / "simboard.log"
-        args = [str(SIMBOARD), "--elf", str(ELF), "--pty", str(self.path), "--events", "-"]
+        args = [str(SIMBOARD), "--elf", str(ELF), "--pty", str(self.path), "--events", events]
         args += ["--log", str(self.log_path), "--speed", str(speed)]
         for event in pre:
             args += ["--pre", event]
@@ -86,8 +86,8 @@ def simboard(firmware: Path, tmp_path: Path) -> Iterator[type[SimBoard]]:
     """Start boards with ``simboard(tmp, pre=[...], speed=...)``; all are stopped after the test."""
     started: list[SimBoard] = []
 
-    def start(pre: list[str] | None = None, speed: float = 0.0, duration: float = 0.0) -> SimBoard:
-        board = SimBoard(tmp_path, pre or [], speed, duration)
+    def start(pre: list[str] | None = None, speed: float = 0.0, duration: float = 0.0, events: str = "-") -> SimBoard:
+        board = SimBoard(tmp_path, pre or [], speed, duration, events)
         started.append(board)
         return board
 

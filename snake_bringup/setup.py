@@ -32,6 +32,7 @@ setup(
             "config = snake_bringup.commands.config",
             "trial = snake_bringup.commands.trial",
             "campaign = snake_bringup.commands.campaign",
+            "sweep = snake_bringup.commands.sweep",
             "bench = snake_bringup.commands.bench",
             "demo = snake_bringup.commands.demo",
             "bag = snake_bringup.commands.bag",

@@ -1,24 +1,35 @@
-"""A campaign: controllers x cases x trials on the twin, in parallel processes, resumable, then analysed."""
+"""A campaign: controllers x cases x trials on the twin, in parallel processes or on Ray, resumable, then analysed."""
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import shutil
 import sys
 import time
-from collections.abc import Callable, Iterable
-from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from snake_bringup.engine import TrialResult
 from snake_bringup.inprocess import TrialSpec, run_trial
 from snake_core.config import SnakeConfig, load_config
+from snake_core.config.overrides import Vary, sample_overrides
 
 
 class CampaignError(Exception):
     """The campaign cannot run as asked (nothing to run, output in the way)."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial to run: its spec and the config overrides it runs with (dotted keys, contract 5)."""
+
+    spec: TrialSpec
+    overrides: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -62,11 +73,63 @@ def finished(spec: TrialSpec) -> TrialResult | None:
     return result
 
 
-def _run_one(spec: TrialSpec, config_dir: str | None) -> TrialResult:
-    config = load_config(Path(config_dir) if config_dir else None)
+@lru_cache(maxsize=64)
+def _config(config_dir: str | None, overrides: str) -> SnakeConfig:
+    """A warm worker loads each distinct config once, not once per trial (half a second on a loaded machine)."""
+    return load_config(Path(config_dir) if config_dir else None, overrides=json.loads(overrides))
+
+
+def _run_one(spec: TrialSpec, config_dir: str | None, overrides: Mapping[str, Any] | None = None) -> TrialResult:
+    config = _config(config_dir, json.dumps(dict(overrides or {}), sort_keys=True))
     if spec.trial_dir.exists():
         shutil.rmtree(spec.trial_dir)  # a half-written trial from an interrupted campaign
     return run_trial(spec, config)
+
+
+def _warm() -> None:
+    """A pool worker's start: the heavy imports (MuJoCo, rclpy's serialiser, the controllers) happen once."""
+    import snake_controllers.registry
+    import snake_hw.twin.twin  # noqa: F401
+
+    snake_controllers.registry.names()
+
+
+def _local(trials: list[Trial], jobs: int, cfg: str | None) -> Iterator[tuple[Trial, TrialResult]]:
+    """Trials on this machine's cores; each result as soon as its trial ends."""
+    if jobs <= 1:
+        for t in trials:
+            yield t, _run_one(t.spec, cfg, t.overrides)
+        return
+    # spawn, not fork: each worker builds its own MuJoCo model and imports rclpy's serialiser afresh;
+    # the workers live for the whole campaign, so that happens once per worker, not per trial
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_warm) as pool:
+        futures: dict[Future[TrialResult], Trial] = {pool.submit(_run_one, t.spec, cfg, t.overrides): t for t in trials}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield futures[future], future.result()
+
+
+def _ray(trials: list[Trial], address: str, cfg: str | None) -> Iterator[tuple[Trial, TrialResult]]:
+    """Trials as Ray tasks on the cluster at ``address`` ('auto', 'ray://host:port'); results as they end.
+
+    Ray keeps its worker processes between tasks, so a worker imports once and runs many trials. The
+    trials write their bags under spec.out on the node that runs them: on a cluster that folder must
+    be on a file system every node shares (docs/sweeps.md).
+    """
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(address=address, log_to_driver=False, configure_logging=False)
+    remote = ray.remote(num_cpus=1, max_retries=1)(_run_one)
+    refs = {remote.remote(t.spec, cfg, dict(t.overrides)): t for t in trials}
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            yield refs[ref], ray.get(ref)
 
 
 def _clock(seconds: float) -> str:
@@ -108,47 +171,40 @@ class Progress:
 
 
 def run_campaign(
-    specs: list[TrialSpec],
+    specs: Sequence[TrialSpec | Trial],
     jobs: int = 1,
     config_dir: Path | None = None,
     on_done: Callable[[Done], None] | None = None,
+    ray_address: str | None = None,
 ) -> list[TrialResult]:
-    """Run every trial not already finished, ``jobs`` at a time; returns all results in plan order."""
+    """Run every trial not already finished, ``jobs`` at a time (or on Ray); returns all results in plan order."""
     if not specs:
         raise CampaignError("nothing to run: no controllers, cases or trials")
+    trials = [t if isinstance(t, Trial) else Trial(t) for t in specs]
     results: dict[str, TrialResult] = {}
     todo = []
-    for spec in specs:
-        earlier = finished(spec)
+    for trial in trials:
+        earlier = finished(trial.spec)
         if earlier is not None:
-            results[spec.trial_id] = earlier
+            results[str(trial.spec.trial_dir)] = earlier
             if on_done is not None:
                 on_done(Done(earlier, True))
         else:
-            todo.append(spec)
+            todo.append(trial)
     cfg = str(config_dir) if config_dir is not None else None
-    if jobs <= 1:
-        for spec in todo:
-            result = _run_one(spec, cfg)
-            results[spec.trial_id] = result
+    if todo:
+        # results arrive in the order trials end, keyed by folder (a sweep repeats trial ids per point)
+        stream = _ray(todo, ray_address, cfg) if ray_address else _local(todo, jobs, cfg)
+        for trial, result in stream:
+            results[str(trial.spec.trial_dir)] = result
             if on_done is not None:
                 on_done(Done(result, False))
-    else:
-        # spawn, not fork: each worker builds its own MuJoCo model and imports rclpy's serialiser afresh
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-            futures: dict[Future[TrialResult], TrialSpec] = {pool.submit(_run_one, spec, cfg): spec for spec in todo}
-            pending = set(futures)
-            while pending:
-                for future in list(pending):
-                    if future.done():
-                        pending.discard(future)
-                        result = future.result()
-                        results[futures[future].trial_id] = result
-                        if on_done is not None:
-                            on_done(Done(result, False))
-                time.sleep(0.05)
-    return [results[s.trial_id] for s in specs]
+    return [results[str(t.spec.trial_dir)] for t in trials]
+
+
+def varied(specs: Iterable[TrialSpec], varies: Sequence[Vary]) -> list[Trial]:
+    """Each trial with the --vary keys drawn for its seed (every controller and case of a seed alike)."""
+    return [Trial(s, sample_overrides(varies, s.seed)) for s in specs]
 
 
 def success_table(results: list[TrialResult], controllers: list[str], cases: list[str]) -> str:

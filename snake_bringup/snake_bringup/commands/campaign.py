@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 
-from snake_bringup.campaign import Progress, default_controllers, outcome_reasons, plan, run_campaign, success_table
+from snake_bringup.campaign import (
+    Progress,
+    default_controllers,
+    outcome_reasons,
+    plan,
+    run_campaign,
+    success_table,
+    varied,
+)
 from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
 from snake_core.argtypes import names as name_list
-from snake_core.config import CASE_NAMES, load_config
+from snake_core.config import CASE_NAMES, SnakeConfig, load_config
+from snake_core.config.overrides import OverrideError, Vary, check_keys, parse_vary
 
 HELP = "run many twin trials in-process (resumable, parallel), then analyse them into a report"
 
@@ -45,6 +55,51 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
     )
     parser.add_argument("--no-analysis", action="store_true", help="run the trials only")
+    add_vary_arguments(parser)
+
+
+def add_vary_arguments(parser: argparse.ArgumentParser) -> None:
+    """--vary and --ray-address, shared with `snake sweep`."""
+    parser.add_argument(
+        "--vary",
+        action="append",
+        default=[],
+        metavar="KEY=LO:HI",
+        help="draw this config key uniformly in [LO, HI] per trial seed (units allowed: 1 mm:4 mm); "
+        "KEY alone uses its documented range (sim.vary); repeatable (docs/sweeps.md)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="auto|ray://HOST:PORT",
+        help="run the trials as tasks on this Ray cluster instead of the local pool (docs/sweeps.md)",
+    )
+
+
+def check_ray_address(address: str) -> str:
+    """'' if ``address`` can name a Ray cluster (auto, ray://host:port, host:port), else what is wrong."""
+    host, colon, port = address.removeprefix("ray://").rpartition(":")
+    if address == "auto" or (colon and host and port.isdigit()):
+        try:
+            import ray  # noqa: F401
+        except ImportError as exc:
+            return f"--ray-address: Ray is not installed here ({exc}); it is in requirements.lock"
+        return ""
+    return f"--ray-address {address!r} is not 'auto', 'ray://HOST:PORT' or 'HOST:PORT'"
+
+
+def parse_varies(texts: list[str], config: SnakeConfig, config_dir: Path | None, command: str) -> list[Vary] | None:
+    """The --vary ranges, each key checked by loading the config at both ends; None (message printed) if bad."""
+    from snake_core.config import ConfigError
+
+    try:
+        varies = [parse_vary(t, config.sim.vary) for t in texts]
+        if varies:
+            check_keys(varies, config_dir)
+    except (OverrideError, ConfigError) as exc:
+        print(f"snake {command}: --vary: {exc}", file=sys.stderr)
+        return None
+    return varies
 
 
 def main(args: argparse.Namespace) -> int:
@@ -62,13 +117,26 @@ def main(args: argparse.Namespace) -> int:
         )
         print(f"snake campaign: {what}", file=sys.stderr)
         return 2
-    specs = plan(controllers, args.cases, args.trials, args.out, args.seed_base, args.max_duration)
+    problem = check_ray_address(args.ray_address) if args.ray_address is not None else ""
+    if problem:
+        print(f"snake campaign: {problem}", file=sys.stderr)
+        return 2
+    varies = parse_varies(args.vary, config, args.config_dir, "campaign")
+    if varies is None:
+        return 2
+    specs = varied(plan(controllers, args.cases, args.trials, args.out, args.seed_base, args.max_duration), varies)
+    if varies:
+        args.out.mkdir(parents=True, exist_ok=True)
+        drawn = {t.spec.trial_id: dict(t.overrides) for t in specs}
+        (args.out / "vary.json").write_text(json.dumps(drawn, indent=1, sort_keys=True) + "\n")
     print(
         f"snake campaign: {len(specs)} trials ({len(controllers)} controllers x {len(args.cases)} cases x {args.trials}) with {args.jobs} job(s) into {args.out}"
     )
     progress = Progress(len(specs))
     start = time.monotonic()
-    results = run_campaign(specs, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update)
+    results = run_campaign(
+        specs, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
+    )
     wall = time.monotonic() - start
     table = success_table(results, controllers, args.cases)
     (args.out / "success.md").write_text(f"# Success (trials succeeded / run)\n\n{table}\n")

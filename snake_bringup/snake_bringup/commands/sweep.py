@@ -1,0 +1,100 @@
+"""``snake sweep``: a grid or random sample over controller gains and twin ranges, trials x seeds each, then its analysis."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from snake_bringup.campaign import Progress, outcome_reasons
+from snake_bringup.commands.campaign import _names, add_vary_arguments, check_ray_address, parse_varies
+from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
+from snake_core.config import CASE_NAMES, load_config
+
+HELP = "sweep config values (gains, twin ranges) over a grid or a random sample, locally or on Ray, then analyse"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--controllers",
+        type=_names,
+        default=None,
+        help="comma-separated controller names (default: controllers.default)",
+    )
+    parser.add_argument("--cases", type=_names, default=["i"], help="comma-separated cases (default: i)")
+    parser.add_argument("--trials", type=int, default=2, help="seeds per point, controller and case (default 2)")
+    parser.add_argument("--grid", type=int, default=0, help="N values per --vary key, every combination")
+    parser.add_argument("--samples", type=int, default=0, help="N random points in the --vary ranges")
+    parser.add_argument("--sample-seed", type=int, default=0, help="seed of the random points (default 0)")
+    parser.add_argument("--seed-base", type=int, default=0, help="first trial seed of each point (default 0)")
+    parser.add_argument("--max-duration", type=float, default=0.0, help="end each trial after this many seconds")
+    parser.add_argument(
+        "--jobs", type=int, default=os.cpu_count() or 1, help="local trials in parallel (default: the cores)"
+    )
+    parser.add_argument("--out", type=Path, default=Path("runs/sweep"), help="sweep folder (default runs/sweep)")
+    parser.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    parser.add_argument("--no-analysis", action="store_true", help="run the trials only")
+    add_vary_arguments(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    config = load_config(args.config_dir)
+    from snake_controllers.registry import names
+
+    controllers = args.controllers or [config.controllers.default]
+    unknown = [c for c in controllers if c not in names()]
+    bad_cases = [c for c in args.cases if c not in CASE_NAMES]
+    problem = ""
+    if unknown:
+        problem = f"controllers {unknown} are not registered ({', '.join(names())})"
+    elif bad_cases:
+        problem = f"cases {bad_cases} are not among {', '.join(CASE_NAMES)}"
+    elif args.trials < 1 or args.grid < 0 or args.samples < 0 or args.jobs < 1:
+        problem = "--trials and --jobs must be at least 1, --grid and --samples not negative"
+    elif args.ray_address is not None:
+        problem = check_ray_address(args.ray_address)
+    if problem:
+        print(f"snake sweep: {problem}", file=sys.stderr)
+        return 2
+    varies = parse_varies(args.vary, config, args.config_dir, "sweep")
+    if varies is None:
+        return 2
+    mode = {"grid": args.grid} if args.grid else {"samples": args.samples, "sample_seed": args.sample_seed}
+    try:
+        pts = points(varies, args.grid, args.samples, args.sample_seed)
+        trials = plan_sweep(pts, controllers, args.cases, args.trials, args.out, args.seed_base, args.max_duration)
+        write_manifest(
+            args.out,
+            manifest(varies, pts, controllers, args.cases, args.trials, args.seed_base, args.max_duration, mode),
+        )
+    except SweepError as exc:
+        print(f"snake sweep: {exc}", file=sys.stderr)
+        return 2
+    where = f"Ray at {args.ray_address}" if args.ray_address else f"{args.jobs} local job(s)"
+    print(
+        f"snake sweep: {len(pts)} points x {len(controllers)} controllers x {len(args.cases)} cases x "
+        f"{args.trials} seeds = {len(trials)} trials on {where} into {args.out}"
+    )
+    progress = Progress(len(trials))
+    start = time.monotonic()
+    results = run_sweep(
+        trials, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
+    )
+    wall = time.monotonic() - start
+    wins = sum(r.outcome == "success" for r in results)
+    print(f"\n{wins}/{len(results)} trials succeeded ({wall:.0f} s wall)")
+    for reason, count in outcome_reasons(results).items():
+        print(f"  {count:4d}  {reason}")
+    if args.no_analysis:
+        return 0
+    from snake_analysis.sweep import SweepAnalysisError, analyze_sweep
+
+    try:
+        report = analyze_sweep(args.out, args.out / "analysis")
+    except SweepAnalysisError as exc:
+        print(f"snake sweep: analysis failed: {exc}", file=sys.stderr)
+        return 1
+    print(f"\nsweep report: {report.markdown}  ({len(report.figures)} figures, {report.trials} trials)")
+    return 0

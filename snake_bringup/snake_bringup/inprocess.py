@@ -2,8 +2,9 @@
 
 The loop owns time, as ros2_control's does: every control period it steps the twin, hands what the
 sensors produced to the controller loop (snake_controllers.loop, the controller node's own), writes
-its command back, and records every message the ROS graph would have carried (serialised with
-rclpy's own CDR serialiser, so the bag is the kind the recorder writes). At the trial's status rate
+its command back, and records every message the ROS graph would have carried (encoded straight from
+the records into the CDR rclpy's serialiser writes, snake_ros.cdrpack, so the bag is the kind the
+recorder writes; nothing is encoded when the trial is not recorded). At the trial's status rate
 it asks the engine (snake_bringup.engine), which decides the stages, the end and the result, as it
 does for the ROS supervisor. ``snake campaign`` runs many of these in parallel.
 """
@@ -43,15 +44,14 @@ from snake_bringup.engine import (
     trial_id,
 )
 from snake_bringup.recording.bagwriter import BagOptions, BagWriter
-from snake_bringup.recording.cdr import CdrTrimmer
 from snake_bringup.recording.qos import QosProfile
 from snake_controllers.base import build_controller
 from snake_controllers.loop import ControllerLoop, Tick
 from snake_core.config import SnakeConfig
-from snake_core.signals import ContactReadings, LinkPitchEstimate, MotorReadings, WheelTrack
+from snake_core.signals import ContactReadings, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
 from snake_hw.twin.twin import Twin, TwinReadings
-from snake_msgs.msg import MotorCommand, TerrainProfile
-from snake_ros import msgconv, topics
+from snake_msgs.msg import TerrainProfile
+from snake_ros import cdrpack, msgconv, topics
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
@@ -102,7 +102,6 @@ class _Recorder:
 
     bag: BagWriter | None
     counts: dict[str, int] = field(default_factory=dict)
-    _empty_command_size: int | None = None
 
     def write(self, topic: str, msg: Any, t: float) -> None:
         if self.bag is None:
@@ -110,15 +109,19 @@ class _Recorder:
         self.bag.write(topic, serialize_message(msg), round(t * 1e9))
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def write_empty_command(self, t: float) -> None:
-        """The controller's "nothing to hold yet" command: no joints, so its empty arrays need trimming."""
+    def pack(self, topic: str, encode: Callable[[Any], bytes], record: Any, t: float) -> None:
+        """A record straight to its CDR bytes (snake_ros.cdrpack); nothing is built when not recording."""
         if self.bag is None:
             return
-        data = serialize_message(MotorCommand(header=msgconv.header(t)))
-        if self._empty_command_size is None:
-            self._empty_command_size = CdrTrimmer().size(TOPIC_TYPES[topics.MOTOR_COMMANDS], data)
-        self.bag.write(topics.MOTOR_COMMANDS, data[: self._empty_command_size], round(t * 1e9))
-        self.counts[topics.MOTOR_COMMANDS] = self.counts.get(topics.MOTOR_COMMANDS, 0) + 1
+        self.bag.write(topic, encode(record), round(t * 1e9))
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def write_empty_command(self, t: float) -> None:
+        """The controller's "nothing to hold yet" command: no joints (exact bytes, no padding to trim)."""
+        if self.bag is None:
+            return
+        empty = JointCommand(t, (), np.zeros(0, dtype=np.uint8), np.zeros(0))
+        self.pack(topics.MOTOR_COMMANDS, cdrpack.motor_command, empty, t)
 
 
 @dataclass
@@ -215,8 +218,9 @@ class InProcessTrial:
         else:
             command = tick.command.to_joint_command(t)
             twin.write(command)
-            self.rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(command), t)
-        self.rec.write(topics.CONTROLLER_STATUS, msgconv.controller_status_to_msg(self.spec.controller, tick), t)
+            self.rec.pack(topics.MOTOR_COMMANDS, cdrpack.motor_command, command, t)
+        if self.rec.bag is not None:
+            self.rec.pack(topics.CONTROLLER_STATUS, self._status_bytes, tick, t)
         self.ticks += 1
         self.execute(self.engine.poll(time.monotonic()))
         if self.ticks % self.status_every == 0 and not self.engine.done:
@@ -229,21 +233,21 @@ class InProcessTrial:
         for m in readings.motors:
             b.add_motors(m)
             latest.motors = m
-            rec.write(topics.MOTOR_STATES, msgconv.motor_states_to_msg(m), m.stamp)
+            rec.pack(topics.MOTOR_STATES, cdrpack.motor_states, m, m.stamp)
         for c in readings.contacts:
             b.add_contact(c)
             latest.contact = c
-            rec.write(topics.CONTACT_FORCES, msgconv.contact_to_msg(c), c.stamp)
+            rec.pack(topics.CONTACT_FORCES, cdrpack.contact_forces, c, c.stamp)
         for i in readings.imu:
             b.add_imu(i)
-            rec.write(topics.IMU, msgconv.imu_to_msg(i), i.stamp)
+            rec.pack(topics.IMU, cdrpack.imu, i, i.stamp)
         for p in readings.link_pitches:
             b.add_link_pitches(p)
             latest.pitches = p
-            rec.write(topics.LINK_PITCHES, msgconv.link_pitches_to_msg(p), p.stamp)
+            rec.pack(topics.LINK_PITCHES, cdrpack.link_pitches, p, p.stamp)
         for w in readings.tracks:
             latest.track = w
-            rec.write(topics.WHEEL_TRACKING, msgconv.tracking_to_msg(w), w.stamp)
+            rec.pack(topics.WHEEL_TRACKING, cdrpack.wheel_tracking, w, w.stamp)
 
     def sample(self, t: float) -> Sample:
         """What the supervisor's subscriptions would hold now."""
@@ -292,7 +296,7 @@ class InProcessTrial:
                 return engine.handle(Done(action, ok, message), t)
             case Command(command=command):
                 twin.write(command)
-                self.rec.write(topics.MOTOR_COMMANDS, msgconv.command_to_msg(command), command.stamp)
+                self.rec.pack(topics.MOTOR_COMMANDS, cdrpack.motor_command, command, command.stamp)
                 return []
             case StartController():
                 ok, message = self.loop.start(t)
@@ -313,11 +317,16 @@ class InProcessTrial:
                 self.result = result
         return []
 
+    def _status_bytes(self, tick: Tick) -> bytes:
+        return cdrpack.controller_status(self.spec.controller, tick)
+
     def _write_status(self) -> None:
+        if self.rec.bag is None:
+            return
         t = self.twin.time
         status = self.engine.status(t)
-        msg = msgconv.trial_status_to_msg(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
-        self.rec.write(topics.TRIAL_STATUS, msg, t)
+        data = cdrpack.trial_status(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
+        self.rec.pack(topics.TRIAL_STATUS, bytes, data, t)
 
     def _abort(self, reason: str) -> None:
         """End now, however far the trial got: the end sequence runs to its result."""

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from snake_bringup.campaign import Done, Trial, plan, run_campaign
-from snake_bringup.trialinfo import TrialResult
+from snake_bringup.engine import TrialResult
 from snake_core.config.overrides import Vary
 
 MANIFEST = "sweep.json"

@@ -100,7 +100,11 @@ def second_clock(node: Any) -> Callable[[], None]:
 
 CASES = {
     "diagnostics_error": (publish_error, "fsr_imu_bridge: no IMU sample for 0.5 s", "imu_lost"),
-    "foreign_commander": (foreign_commander, "foreign publisher of /motor_commands: node /intruder", "foreign_commander"),
+    "foreign_commander": (
+        foreign_commander,
+        "foreign publisher of /motor_commands: node /intruder",
+        "foreign_commander",
+    ),
     "second_clock": (second_clock, "2 publishers of /clock", "second_clock"),
 }
 

@@ -1,0 +1,261 @@
+"""The trial's records straight to CDR bytes (the layout rclpy's serialiser writes), with no message objects in between.
+
+The in-process runner records ~400 messages per simulated second; building each rclpy message and
+serialising it cost more than the physics. These encoders write the same little-endian CDR
+(XCDR1, encapsulation 0x0001: every primitive aligned to its size from the start of the payload,
+sequences as a uint32 count then the elements, strings as a uint32 length counting a closing NUL)
+from the numpy records, and keep the constant parts (joint names, frame ids) encoded once. Their bytes
+are the exact message: rclpy's own output carries extra padding after some (see recording/cdr.py);
+test/test_cdrpack.py checks both deserialise to the same message, for every type recorded.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from snake_core.signals import ContactReadings, ImuReading, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
+
+ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian, no options
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_F64 = struct.Struct("<d")
+_ZEROS = bytes(8)
+
+
+class CdrPackError(Exception):
+    """A record that cannot be encoded (a string that is not text, an array of the wrong shape)."""
+
+
+class Writer:
+    """Appends CDR fields; ``pos`` is the offset from the start of the payload (alignment counts from there)."""
+
+    __slots__ = ("parts", "pos")
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [ENCAPSULATION]
+        self.pos = 0
+
+    def align(self, n: int) -> None:
+        pad = -self.pos % n
+        if pad:
+            self.parts.append(_ZEROS[:pad])
+            self.pos += pad
+
+    def raw(self, data: bytes) -> None:
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.parts.append(_U32.pack(v))
+        self.pos += 4
+
+    def u8(self, v: int) -> None:
+        self.parts.append(bytes((v,)))
+        self.pos += 1
+
+    def f64(self, v: float) -> None:
+        self.align(8)
+        self.parts.append(_F64.pack(v))
+        self.pos += 8
+
+    def f64s_fixed(self, values: Sequence[float]) -> None:
+        """A fixed-size float64 array (no count), e.g. a Quaternion's or Vector3's members in a row."""
+        self.align(8)
+        data = np.asarray(values, dtype="<f8").tobytes()
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def string(self, text: str) -> None:
+        data = text.encode("utf-8")
+        self.u32(len(data) + 1)
+        self.parts.append(data + b"\x00")
+        self.pos += len(data) + 1
+
+    def stamp(self, seconds: float) -> None:
+        """builtin_interfaces/Time as msgconv.to_time rounds it (int32 sec, uint32 nanosec)."""
+        ns = round(seconds * 1e9)
+        self.align(4)
+        self.parts.append(_STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000))
+        self.pos += 8
+
+    def f64s(self, values: Any) -> None:
+        a = np.asarray(values, dtype="<f8")
+        self.u32(a.size)
+        if a.size:
+            self.align(8)
+            data = a.tobytes()
+            self.parts.append(data)
+            self.pos += len(data)
+
+    def u8s(self, values: Any) -> None:
+        data = np.asarray(values).astype(np.uint8, copy=False).tobytes()
+        self.u32(len(data))
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def bools(self, values: Any) -> None:
+        self.u8s(np.asarray(values, dtype=bool))
+
+    def getvalue(self) -> bytes:
+        return b"".join(self.parts)
+
+
+class _Constant:
+    """Encoded constant runs (a header's frame id and the names after it), per starting alignment."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[int, str, tuple[str, ...] | None], bytes] = {}
+
+    def frame_and_names(self, w: Writer, frame_id: str, names: tuple[str, ...] | None) -> None:
+        key = (w.pos % 8, frame_id, names)
+        data = self._cache.get(key)
+        if data is None:
+            sub = Writer()
+            sub.parts, sub.pos = [], w.pos
+            sub.string(frame_id)
+            if names is not None:
+                sub.u32(len(names))
+                for n in names:
+                    sub.string(n)
+            data = b"".join(sub.parts)
+            if len(self._cache) < 256:
+                self._cache[key] = data
+        w.raw(data)
+
+
+_CONSTANT = _Constant()
+
+
+def _names(names: Iterable[str]) -> tuple[str, ...]:
+    return names if isinstance(names, tuple) else tuple(names)
+
+
+def motor_states(r: MotorReadings) -> bytes:
+    """snake_msgs/msg/MotorStates of msgconv.motor_states_to_msg(r)."""
+    w = Writer()
+    w.stamp(r.stamp)
+    _CONSTANT.frame_and_names(w, "", _names(r.name))
+    w.u8s(r.id)
+    w.bools(r.valid)
+    w.f64s(r.position)
+    w.f64s(r.velocity)
+    w.f64s(r.current)
+    w.f64s(r.effort)
+    w.u8s(r.operating_mode)
+    w.bools(r.torque_enabled)
+    w.u8s(r.hardware_error)
+    w.bools(r.alert)
+    w.f64s(r.temperature)
+    w.f64s(r.voltage)
+    return w.getvalue()
+
+
+def motor_command(c: JointCommand) -> bytes:
+    """snake_msgs/msg/MotorCommand of msgconv.command_to_msg(c)."""
+    w = Writer()
+    w.stamp(c.stamp)
+    _CONSTANT.frame_and_names(w, "", _names(c.name))
+    w.u8s(c.mode)
+    w.f64s(c.goal)
+    return w.getvalue()
+
+
+def contact_forces(c: ContactReadings) -> bytes:
+    """snake_msgs/msg/ContactForces of msgconv.contact_to_msg(c)."""
+    w = Writer()
+    w.stamp(c.stamp)
+    _CONSTANT.frame_and_names(w, "", None)
+    w.u32(int(c.sequence) & 0xFFFFFFFF)
+    w.f64(float(c.board_time))
+    w.f64s(c.force)
+    w.f64s(c.force_left)
+    w.f64s(c.force_right)
+    w.f64s(c.voltage_left)
+    w.f64s(c.voltage_right)
+    w.bools(c.contact)
+    return w.getvalue()
+
+
+_IMU_COVARIANCE = bytes(9 * 8)  # three float64[9] of zeros: msgconv.imu_to_msg leaves them at their defaults
+
+
+def imu(i: ImuReading, frame_id: str = "imu_link") -> bytes:
+    """sensor_msgs/msg/Imu of msgconv.imu_to_msg(i, frame_id)."""
+    w = Writer()
+    w.stamp(i.stamp)
+    _CONSTANT.frame_and_names(w, frame_id, None)
+    qw, qx, qy, qz = (float(v) for v in i.orientation)
+    w.f64s_fixed((qx, qy, qz, qw))  # geometry_msgs/Quaternion is x, y, z, w
+    w.raw(_IMU_COVARIANCE)
+    w.f64s_fixed(i.angular_velocity)
+    w.raw(_IMU_COVARIANCE)
+    w.f64s_fixed(i.linear_acceleration)
+    w.raw(_IMU_COVARIANCE)
+    return w.getvalue()
+
+
+def link_pitches(p: LinkPitchEstimate) -> bytes:
+    """snake_msgs/msg/LinkPitches of msgconv.link_pitches_to_msg(p)."""
+    w = Writer()
+    w.stamp(p.stamp)
+    _CONSTANT.frame_and_names(w, "", None)
+    w.f64(float(p.imu_pitch))
+    w.f64s(p.pitch)
+    return w.getvalue()
+
+
+def wheel_tracking(t: WheelTrack) -> bytes:
+    """snake_msgs/msg/WheelTracking of msgconv.tracking_to_msg(t)."""
+    w = Writer()
+    w.stamp(t.stamp)
+    _CONSTANT.frame_and_names(w, "trackway", _names(t.name))
+    w.f64s(t.x)
+    w.f64s(t.z)
+    return w.getvalue()
+
+
+def _key_values(w: Writer, values: Mapping[str, str]) -> None:
+    w.u32(len(values))
+    for k, v in values.items():
+        w.string(k)
+        w.string(v)
+
+
+def controller_status(controller: str, tick: Any) -> bytes:
+    """snake_msgs/msg/ControllerStatus of msgconv.controller_status_to_msg(controller, tick)."""
+    w = Writer()
+    w.stamp(tick.t)
+    _CONSTANT.frame_and_names(w, "", None)
+    w.string(controller)
+    w.u8(int(tick.state))
+    w.string(tick.reason)
+    w.f64(float(tick.elapsed))
+    w.u32(int(tick.ticks))
+    w.f64(float(tick.compute_time))
+    w.f64(float(tick.motor_state_age))
+    w.f64(float(tick.contact_age))
+    w.f64(float(tick.imu_age))
+    _key_values(w, {k: f"{v:.6g}" for k, v in tick.values.items()})
+    return w.getvalue()
+
+
+def trial_status(t: float, trial_id: str, controller: str, case: str, status: Any) -> bytes:
+    """snake_msgs/msg/TrialStatus of msgconv.trial_status_to_msg(t, trial_id, controller, case, status)."""
+    w = Writer()
+    w.stamp(t)
+    w.string("")
+    w.string(trial_id)
+    w.string(controller)
+    w.string(case)
+    w.u8(int(status.phase))
+    w.string(status.outcome)
+    w.string(status.reason)
+    w.f64(float(status.elapsed))
+    w.f64(float(status.distance))
+    w.u32(int(status.stalls))
+    return w.getvalue()

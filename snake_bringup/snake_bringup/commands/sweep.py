@@ -9,8 +9,10 @@ import time
 from pathlib import Path
 
 from snake_bringup.campaign import Progress, outcome_reasons
-from snake_bringup.commands.campaign import _names, add_vary_arguments, check_ray_address, parse_varies
+from snake_bringup.commands.campaign import add_vary_arguments, check_ray_address, parse_varies
 from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
+from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
+from snake_core.argtypes import names as name_list
 from snake_core.config import CASE_NAMES, load_config
 
 HELP = "sweep config values (gains, twin ranges) over a grid or a random sample, locally or on Ray, then analyse"
@@ -19,22 +21,29 @@ HELP = "sweep config values (gains, twin ranges) over a grid or a random sample,
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controllers",
-        type=_names,
+        type=name_list,
         default=None,
         help="comma-separated controller names (default: controllers.default)",
     )
-    parser.add_argument("--cases", type=_names, default=["i"], help="comma-separated cases (default: i)")
-    parser.add_argument("--trials", type=int, default=2, help="seeds per point, controller and case (default 2)")
-    parser.add_argument("--grid", type=int, default=0, help="N values per --vary key, every combination")
-    parser.add_argument("--samples", type=int, default=0, help="N random points in the --vary ranges")
-    parser.add_argument("--sample-seed", type=int, default=0, help="seed of the random points (default 0)")
-    parser.add_argument("--seed-base", type=int, default=0, help="first trial seed of each point (default 0)")
-    parser.add_argument("--max-duration", type=float, default=0.0, help="end each trial after this many seconds")
+    parser.add_argument("--cases", type=name_list, default=["i"], help="comma-separated cases (default: i)")
     parser.add_argument(
-        "--jobs", type=int, default=os.cpu_count() or 1, help="local trials in parallel (default: the cores)"
+        "--trials", type=positive_int, default=2, help="seeds per point, controller and case (default 2)"
     )
-    parser.add_argument("--out", type=Path, default=Path("runs/sweep"), help="sweep folder (default runs/sweep)")
-    parser.add_argument("--config-dir", type=Path, default=None, help="config directory (default: the shipped one)")
+    parser.add_argument("--grid", type=int_range(0, 1000), default=0, help="N values per --vary key, every combination")
+    parser.add_argument("--samples", type=int_range(0, 1_000_000), default=0, help="N random points in the ranges")
+    parser.add_argument("--sample-seed", type=seed, default=0, help="seed of the random points (default 0)")
+    parser.add_argument("--seed-base", type=seed, default=0, help="first trial seed of each point (default 0)")
+    parser.add_argument("--max-duration", type=duration, default=0.0, help="end each trial after this many seconds")
+    parser.add_argument(
+        "--jobs",
+        type=int_range(1, 1024),
+        default=os.cpu_count() or 1,
+        help="local trials in parallel (default: the cores)",
+    )
+    parser.add_argument("--out", type=out_dir, default=Path("runs/sweep"), help="sweep folder (default runs/sweep)")
+    parser.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
     parser.add_argument("--no-analysis", action="store_true", help="run the trials only")
     add_vary_arguments(parser)
 
@@ -51,8 +60,6 @@ def main(args: argparse.Namespace) -> int:
         problem = f"controllers {unknown} are not registered ({', '.join(names())})"
     elif bad_cases:
         problem = f"cases {bad_cases} are not among {', '.join(CASE_NAMES)}"
-    elif args.trials < 1 or args.grid < 0 or args.samples < 0 or args.jobs < 1:
-        problem = "--trials and --jobs must be at least 1, --grid and --samples not negative"
     elif args.ray_address is not None:
         problem = check_ray_address(args.ray_address)
     if problem:

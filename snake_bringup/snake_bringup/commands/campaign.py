@@ -76,6 +76,19 @@ def add_vary_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def selection_problem(controllers: list[str], cases: list[str], ray_address: str | None) -> str:
+    """'' if every controller is registered, every case known and the Ray address usable; else what is not."""
+    from snake_controllers.registry import names
+
+    unknown = [c for c in controllers if c not in names()]
+    bad_cases = [c for c in cases if c not in CASE_NAMES]
+    if unknown:
+        return f"controllers {unknown} are not registered ({', '.join(names())})"
+    if bad_cases:
+        return f"cases {bad_cases} are not among {', '.join(CASE_NAMES)}"
+    return check_ray_address(ray_address) if ray_address is not None else ""
+
+
 def check_ray_address(address: str) -> str:
     """'' if ``address`` can name a Ray cluster (auto, ray://host:port, host:port), else what is wrong."""
     host, colon, port = address.removeprefix("ray://").rpartition(":")
@@ -104,20 +117,9 @@ def parse_varies(texts: list[str], config: SnakeConfig, config_dir: Path | None,
 
 def main(args: argparse.Namespace) -> int:
     config = load_config(args.config_dir)
-    from snake_controllers.registry import names
 
     controllers = args.controllers or default_controllers(config)
-    unknown = [c for c in controllers if c not in names()]
-    bad_cases = [c for c in args.cases if c not in CASE_NAMES]
-    if unknown or bad_cases:
-        what = (
-            f"controllers {unknown} are not registered ({', '.join(names())})"
-            if unknown
-            else f"cases {bad_cases} are not among {', '.join(CASE_NAMES)}"
-        )
-        print(f"snake campaign: {what}", file=sys.stderr)
-        return 2
-    problem = check_ray_address(args.ray_address) if args.ray_address is not None else ""
+    problem = selection_problem(controllers, args.cases, args.ray_address)
     if problem:
         print(f"snake campaign: {problem}", file=sys.stderr)
         return 2

@@ -9,11 +9,11 @@ import time
 from pathlib import Path
 
 from snake_bringup.campaign import Progress, outcome_reasons
-from snake_bringup.commands.campaign import add_vary_arguments, check_ray_address, parse_varies
+from snake_bringup.commands.campaign import add_vary_arguments, parse_varies, selection_problem
 from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
 from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
 from snake_core.argtypes import names as name_list
-from snake_core.config import CASE_NAMES, load_config
+from snake_core.config import load_config
 
 HELP = "sweep config values (gains, twin ranges) over a grid or a random sample, locally or on Ray, then analyse"
 
@@ -50,18 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     config = load_config(args.config_dir)
-    from snake_controllers.registry import names
 
     controllers = args.controllers or [config.controllers.default]
-    unknown = [c for c in controllers if c not in names()]
-    bad_cases = [c for c in args.cases if c not in CASE_NAMES]
-    problem = ""
-    if unknown:
-        problem = f"controllers {unknown} are not registered ({', '.join(names())})"
-    elif bad_cases:
-        problem = f"cases {bad_cases} are not among {', '.join(CASE_NAMES)}"
-    elif args.ray_address is not None:
-        problem = check_ray_address(args.ray_address)
+    problem = selection_problem(controllers, args.cases, args.ray_address)
     if problem:
         print(f"snake sweep: {problem}", file=sys.stderr)
         return 2

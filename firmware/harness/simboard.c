@@ -11,6 +11,7 @@
  *   q <w> <x> <y> <z>              the BNO055's fused orientation
  *   imu on|off|reset               chip present / gone from the bus / back in CONFIG mode (a power glitch)
  *   ads <1..4> on|off              one ADS1015 present / gone
+ *   reset                          the MCU resets (a Mega resets when the host opens its port: DTR)
  *   quit                           stop
  * --pre "imu off" applies an event (without its time) before the first instruction.
  * --speed X paces simulated time at X times wall time (0: as fast as the host allows, the default).
@@ -399,6 +400,10 @@ static void apply_event(const char *what, char *args)
         if (sscanf(args, "%d %7s", &chip, state) != 2 || chip < 1 || chip > N_ADS)
             die("event 'ads %s': wants a chip 1..4 and on|off", args);
         ads[chip - 1].present = strcmp(state, "on") == 0;
+    } else if (strcmp(what, "reset") == 0) {
+        avr_reset(avr);
+        avr->frequency = 16000000;
+        mega_apply();
     } else if (strcmp(what, "quit") == 0) {
         stop_requested = 1;
     } else {

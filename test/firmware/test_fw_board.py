@@ -135,3 +135,29 @@ def test_10000_lines_at_50_hz_without_a_checksum_error(listener, start_node, sim
     assert np.mean(np.diff(sim)) == pytest.approx(1 / 50.0, rel=0.002)
     for _, line in log:  # the harness's copy of every byte the UART sent: each line checks
         parse_message(line.encode())
+
+
+def test_a_board_reset_gets_the_bridge_greeting_again(listener, start_node, simboard, config_copy) -> None:
+    """A Mega resets when its port opens (DTR): the bridge answers the "$INF,boot" banner with $RATE again."""
+    hw = config_copy / "hardware.yaml"
+    hw.write_text(hw.read_text().replace("  rate: 23 Hz\n", "  rate: 30 Hz\n"))
+    board = simboard(pre=["q 1 0 0 0"])
+    start_node("fsr_imu_bridge_node", {"port": str(board.path), "config_dir": str(config_copy)})
+
+    def acks() -> list[float]:
+        return [t for t, line in board.lines() if line.startswith("$ACK,RATE,30")]
+
+    assert listener.wait_for(lambda: acks(), 30.0), "no $ACK,RATE,30"
+    assert listener.wait_for(lambda: len(listener.get("/contact_forces")) > 10, 30.0)
+    board.event("reset")
+    assert listener.wait_for(lambda: len(acks()) >= 2, 30.0), "the bridge did not greet the restarted board"
+    reset_at = acks()[-1]
+    assert listener.wait_for(
+        lambda: sum(1 for t, line in board.lines() if t > reset_at and line.startswith("$SNK")) > 40, 30.0
+    )
+    after = np.array([t for t, line in board.lines() if t > reset_at and line.startswith("$SNK")][1:])
+    assert np.mean(np.diff(after)) == pytest.approx(1 / 30.0, rel=0.01)
+    boots = [line for _, line in board.lines() if line.startswith("$INF,boot")]
+    assert len(boots) == 2
+    values = board_values(listener)
+    assert values["corrupt_lines"] == "0", values["last_error"]

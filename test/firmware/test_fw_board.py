@@ -147,7 +147,7 @@ def test_a_board_reset_gets_the_bridge_greeting_again(listener, start_node, simb
     def acks() -> list[float]:
         return [t for t, line in board.lines() if line.startswith("$ACK,RATE,30")]
 
-    assert listener.wait_for(lambda: acks(), 30.0), "no $ACK,RATE,30"
+    assert listener.wait_for(acks, 30.0), "no $ACK,RATE,30"
     assert listener.wait_for(lambda: len(listener.get("/contact_forces")) > 10, 30.0)
     board.event("reset")
     assert listener.wait_for(lambda: len(acks()) >= 2, 30.0), "the bridge did not greet the restarted board"

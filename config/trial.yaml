@@ -4,8 +4,6 @@ trial:
   stuck_time: 15 s
   stuck_distance: 5 mm
   periodic_cycles: 2
-  flip_pitch: 80 deg
-  self_collision_angle: 100 deg
   stall_wait: 10 s
   settle_time: 3 s
   safe_state: hold          # at the end: hold the last goals (the robot stays on the bump) or torque off

@@ -9,8 +9,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from snake_core import shape
 from snake_core.config.robot import RobotConfig
 from snake_core.config.trial import TrialConfig
+from snake_core.kinematics import chain_points
 from snake_core.signals import HW_ERROR_OVERLOAD
 from snake_core.terrain import Terrain
 
@@ -136,19 +138,25 @@ class TrialRules:
             head = float(s.wheel_x[0])
             self.distance = head - self.x0
             self.best_x = max(self.best_x, head)
-            if float(np.min(s.wheel_x)) > self.terrain.finish_x:
+        points = self._points(s)
+        if s.wheel_x is not None and self.x0 is not None and points is not None:
+            r = self.robot.wheels.radius
+            if shape.traversed(shape.rear_extent(points, r), self.terrain.finish_x):
                 return Ending(SUCCESS, RULE_TRAVERSED, t)
             if self.distance < -self.trial.stuck_distance and not self._on_main_bump(s):
                 return Ending(FAILURE, RULE_BACKWARD, t)
+            # physical flip (snake_core.shape.flips_over): the CoM beyond the wheels resting on the terrain
+            wheels = points[: self.robot.n_links]
+            near = self.terrain.closest(wheels[:, 0], wheels[:, 1])
+            support = wheels[near.distance - r < CONTACT_TOLERANCE, 0]
+            com = shape.centre_of_mass(points, self.robot.links.mass)
+            if shape.flips_over(float(com[0]), support):
+                return Ending(FAILURE, f"{RULE_FLIP} (centre of mass at x = {com[0]:.3f} m beyond the supports)", t)
+        if points is not None:
+            hits = shape.self_collisions(points, self.robot.links.height, self.robot.wheels.radius)
+            if hits:
+                return Ending(FAILURE, f"{RULE_COLLISION} ({hits[0][0]} meets {hits[0][1]})", t)
         theta = np.asarray(s.joint_angles[: self.controlled], dtype=float)
-        if np.any(np.abs(theta) > self.trial.self_collision_angle):
-            j = int(np.argmax(np.abs(theta))) + 1
-            return Ending(FAILURE, f"{RULE_COLLISION} (joint {j} at {math.degrees(theta[j - 1]):.0f} deg)", t)
-        if s.link_pitches is not None:
-            phi = np.asarray(s.link_pitches[: self.controlled + 1], dtype=float)
-            if np.any(np.abs(phi) > self.trial.flip_pitch):
-                k = int(np.argmax(np.abs(phi)))
-                return Ending(FAILURE, f"{RULE_FLIP} (link {k} at {math.degrees(phi[k]):.0f} deg)", t)
         if s.controller_finished:
             return Ending(FAILURE, RULE_FINISHED, t)
         if self._stalled_since is not None:
@@ -164,6 +172,15 @@ class TrialRules:
                 return Ending(FAILURE, RULE_STUCK, t)
         if self.elapsed(t) >= self.trial.max_duration:
             return Ending(FAILURE, RULE_TIMEOUT, t)
+        return None
+
+    def _points(self, s: Snapshot) -> FloatArray | None:
+        """The chain P_0..P_11: from the tracked wheels where there is tracking, else from the IMU pitches."""
+        lengths = self.robot.links.length
+        if s.wheel_x is not None and s.wheel_z is not None:
+            return shape.points_from_wheels(s.wheel_x, s.wheel_z, s.joint_angles, lengths)
+        if s.link_pitches is not None:
+            return chain_points((0.0, 0.0), np.asarray(s.link_pitches, dtype=float), lengths)
         return None
 
     def _on_main_bump(self, s: Snapshot) -> bool:

@@ -9,7 +9,9 @@ import pytest
 
 from snake_bringup import rules
 from snake_bringup.rules import Snapshot, TrialRules
+from snake_core import shape
 from snake_core.config import SnakeConfig, load_config
+from snake_core.kinematics import chain_points
 from snake_core.signals import HW_ERROR_OVERLOAD
 from snake_core.terrain import Terrain
 
@@ -55,7 +57,10 @@ def test_traversed(config: SnakeConfig) -> None:
     r = make_rules(config)
     assert r.update(snap(0.0, start_x(), config, r.terrain)) is None
     finish = r.terrain.finish_x
-    shifted = start_x() - start_x().min() + finish + 0.001
+    # the rearmost part is the tail wheel pair's rim, one link behind wheel 10 (snake_core.shape.rear_extent)
+    rear = config.robot.links.length[9] + config.robot.wheels.radius
+    shifted = start_x() - start_x().min() + finish + rear + 0.001
+    assert r.update(snap(49.0, shifted - 0.002, config, r.terrain)) is None  # the tail still over the bump
     ending = r.update(snap(50.0, shifted, config, r.terrain))
     assert ending is not None and ending.outcome == rules.SUCCESS and ending.reason == rules.RULE_TRAVERSED
 
@@ -63,7 +68,7 @@ def test_traversed(config: SnakeConfig) -> None:
 def test_traversal_needs_every_wheel_past_the_finish(config: SnakeConfig) -> None:
     r = make_rules(config, "v")
     r.update(snap(0.0, start_x(), config, r.terrain))
-    x = start_x() - start_x().min() + r.terrain.finish_x - 0.01  # last wheel 1 cm short
+    x = start_x() - start_x().min() + r.terrain.finish_x - 0.01  # wheel 10 1 cm short, the tail further
     assert r.update(snap(50.0, x, config, r.terrain)) is None
     assert r.terrain.finish_x > Terrain(config.terrain, config.case("i")).finish_x  # case v's bump is further
 
@@ -86,20 +91,63 @@ def test_propagation_finished(config: SnakeConfig) -> None:
     assert ending is not None and ending.reason == rules.RULE_FINISHED
 
 
-def test_flip_risk(config: SnakeConfig) -> None:
-    r = make_rules(config)
+def _reared(config: SnakeConfig, lift: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A constructed shape on flat ground: links 5..10 lie flat, links 0..4 rise at ``lift`` from joint 5."""
+    lengths = np.asarray(config.robot.links.length)
+    r = config.robot.wheels.radius
     phi = np.zeros(11)
-    phi[3] = config.trial.flip_pitch + 0.01
-    ending = r.update(snap(1.0, start_x(), config, r.terrain, link_pitches=phi))
-    assert ending is not None and ending.reason.startswith(rules.RULE_FLIP) and "link 3" in ending.reason
+    phi[:5] = lift
+    phi[10] = -config.robot.active_wheel.lift_angle
+    points = chain_points((0.0, 0.0), phi, lengths)
+    points -= points[5]  # joint 5 on the ground at x = 0 (wheel 6)
+    points[:, 0] -= 0.9  # behind the main bump: only ground under the robot
+    points[:, 1] += r
+    theta = phi[:-1] - phi[1:]
+    return points[:10, 0], points[:10, 1], theta
 
 
-def test_self_collision_risk(config: SnakeConfig) -> None:
+def test_flip_when_the_centre_of_mass_leaves_the_supports(config: SnakeConfig) -> None:
+    # the front half rises about wheel 6; the rear half rests on wheels 6..10 and the tail pair
+    x, z, theta = _reared(config, math.radians(60))
     r = make_rules(config)
-    theta = np.zeros(10)
-    theta[4] = -(config.trial.self_collision_angle + 0.01)
-    ending = r.update(snap(1.0, start_x(), config, r.terrain, joint_angles=theta))
-    assert ending is not None and ending.reason.startswith(rules.RULE_COLLISION) and "joint 5" in ending.reason
+    assert r.update(snap(0.0, x, config, r.terrain, wheel_z=z, joint_angles=theta)) is None  # CoM over the rear
+    # the same body with only the head and wheel 6 on the ground: a bridge whose CoM is between them
+    r2 = make_rules(config)
+    xs, zs, theta2 = _reared(config, 0.0)
+    zs = zs.copy()
+    zs[1:5] += 0.02  # wheels 2..5 lifted off (a sag-free bridge): supports wheel 1 and 6..10
+    assert r2.update(snap(0.0, xs, config, r2.terrain, wheel_z=zs, joint_angles=theta2)) is None
+    # rear up past vertical with the rear section lifted too: only wheel 6 bears, the CoM is ahead of it
+    r3 = make_rules(config)
+    x3, z3, th3 = _reared(config, math.radians(30))
+    z3 = z3.copy()
+    z3[6:] += 0.05  # wheels 7..10 and (through theta) the tail lifted: wheel 6 and the head section's none
+    ending = r3.update(snap(0.0, x3, config, r3.terrain, wheel_z=z3, joint_angles=th3))
+    assert ending is not None and ending.reason.startswith(rules.RULE_FLIP), ending
+
+
+def test_self_collision_when_links_meet(config: SnakeConfig) -> None:
+    lengths = np.asarray(config.robot.links.length)
+    # a fold: joints 4 and 5 bent 95 deg each bring link 2 onto link 6
+    phi = np.zeros(11)
+    phi[:4] = math.radians(190)
+    phi[4] = math.radians(95)
+    phi[10] = -config.robot.active_wheel.lift_angle
+    points = chain_points((0.0, 0.2), phi, lengths)
+    assert shape.self_collisions(points, config.robot.links.height, config.robot.wheels.radius)
+    r = make_rules(config)
+    theta = phi[:-1] - phi[1:]
+    ending = r.update(
+        Snapshot(t=0.0, joint_angles=theta, hardware_error=np.zeros(10, dtype=np.uint8), link_pitches=phi)
+    )
+    assert ending is not None and ending.reason.startswith(rules.RULE_COLLISION), ending
+    # a joint bent 100 deg alone (the old angle rule's limit) folds nothing onto anything
+    phi2 = np.zeros(11)
+    phi2[:5] = math.radians(100)
+    phi2[10] = -config.robot.active_wheel.lift_angle
+    assert not shape.self_collisions(
+        chain_points((0.0, 0.2), phi2, lengths), config.robot.links.height, config.robot.wheels.radius
+    )
 
 
 def test_joint_10_lift_is_not_a_collision(config: SnakeConfig) -> None:
@@ -162,12 +210,14 @@ def test_rules_work_without_tracking(config: SnakeConfig) -> None:
     r = make_rules(config)
     s = Snapshot(t=0.0, joint_angles=np.zeros(10), hardware_error=np.zeros(10, dtype=np.uint8))
     assert r.update(s) is None
+    # the IMU pitches alone give the shape (S1.2): a fold is seen without tracking
     phi = np.zeros(11)
-    phi[0] = -2.0
+    phi[:4] = math.radians(190)
+    phi[4] = math.radians(95)
     ending = r.update(
         Snapshot(t=1.0, joint_angles=np.zeros(10), hardware_error=np.zeros(10, dtype=np.uint8), link_pitches=phi)
     )
-    assert ending is not None and ending.reason.startswith(rules.RULE_FLIP)
+    assert ending is not None and ending.reason.startswith(rules.RULE_COLLISION)
 
 
 def test_abort_is_sticky(config: SnakeConfig) -> None:

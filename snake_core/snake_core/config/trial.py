@@ -19,22 +19,6 @@ class TrialConfig:
         0.005, unit="m", gt=0.0, le=1.0, unit_required=True, doc="progress smaller than this counts as none"
     )
     periodic_cycles: int = spec(2, ge=0, doc="cycles of periodic motion required before 'stuck' ends a trial")
-    flip_pitch: float = spec(
-        math.radians(80.0),
-        unit="rad",
-        gt=0.0,
-        le=math.pi,
-        unit_required=True,
-        doc="a link steeper than this risks flipping over",
-    )
-    self_collision_angle: float = spec(
-        math.radians(100.0),
-        unit="rad",
-        gt=0.0,
-        le=math.pi,
-        unit_required=True,
-        doc="a joint bent further risks self-collision",
-    )
     stall_wait: float = spec(10.0, unit="s", gt=0.0, doc="no progress for this long after a motor stall ends the trial")
     settle_time: float = spec(3.0, unit="s", gt=0.0, le=60.0, doc="torques off while the body settles onto the terrain")
     safe_state: Literal["hold", "off"] = spec(

@@ -48,7 +48,6 @@ controllers:
       alpha: 0.08 1/(N^2*m)
       n_a: 0
       n_p: 2
-      weight: [2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 5.88 N]  # G_1..G_10
       sigma: 0.013 rad/s
       gravity_pitch: link_j     # cos(phi_j) (link j carries F_{j+1} and G_j); "paper_j+1" = printed form
     P+HC+AP(B):                 # large active pushing
@@ -59,6 +58,5 @@ controllers:
       alpha: 0.08 1/(N^2*m)
       n_a: 0
       n_p: 2
-      weight: [2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 2.94 N, 5.88 N]
       sigma: 0.039 rad/s
       gravity_pitch: link_j

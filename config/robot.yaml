@@ -7,8 +7,10 @@ robot:
     # 1.18 m overall: 0.0435 + 10 x 0.100 + 0.093 + 0.0435. Per-link lengths are not printed in the
     # paper; 0.1 m spacing of the wheel axles fits the 87 mm wheels and the stated overall length.
     length: [0.100, 0.100, 0.100, 0.100, 0.100, 0.100, 0.100, 0.100, 0.100, 0.100, 0.093]
-    # 3.0 kg in total (Section 2.1); the active-wheel module weighs about two links (Eq. 5, G_10).
-    mass: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.50]
+    # Eq. 5: G_j = 2.94 N is one link's weight (2.94 N / 9.81 m/s^2 = 0.2997 kg), G_10 = 5.88 N
+    # the active-wheel module's (0.5994 kg). Links 0..9 are the 3.0 kg robot of [23] (Section 2.1); the module
+    # is this study's addition (S1.2). 3.6 kg in all; derivation in docs/twin.md ("Masses and lengths").
+    mass: [0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.2997, 0.5994]
     height: 50 mm
     width: 60 mm
   wheels:

@@ -11,10 +11,9 @@ terrain:
   plate:
     length: 0.3 m
     thickness: 6 mm
-    start: 0.49 m
+    start: 0.63 m               # front edge on the ground; the plate leans back on the downhill (docs/twin.md)
   ground_start: -1.5 m
   ground_end: 2.5 m
-  finish_margin: 0.05 m
 cases:
   i:
     description: no backward load

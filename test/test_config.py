@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from snake_core.config import ConfigError, load_config, load_dataclass
@@ -23,7 +24,9 @@ def run_snake(*args: str) -> subprocess.CompletedProcess[str]:
 def test_shipped_config_loads_into_typed_objects() -> None:
     config = load_config()
     assert len(config.robot.links.length) == 11
-    assert math.isclose(config.robot.total_mass, 3.0)
+    # Eq. 5's G_j are the link weights; links 0..9 are the 3.0 kg robot of Section 2.1 (docs/twin.md)
+    assert sum(config.robot.links.mass[:10]) == pytest.approx(3.0, rel=1e-3)
+    assert np.asarray(config.robot.links.mass[1:]) * 9.81 == pytest.approx([2.94] * 9 + [5.88], rel=1e-3)
     assert math.isclose(config.robot.wheels.diameter, 0.087)
     assert math.isclose(config.robot.imu.offset, math.radians(15))
     assert math.isclose(config.motors.torque_constant, 1.78)
@@ -60,7 +63,7 @@ def test_bad_values_name_the_key(data: dict[str, object], key: str, fragment: st
 
 
 def test_wrong_list_length_is_reported(config_copy: Path) -> None:
-    text = (config_copy / "robot.yaml").read_text().replace("0.25, 0.50]", "0.25]")
+    text = (config_copy / "robot.yaml").read_text().replace("0.2997, 0.5994]", "0.2997]")
     (config_copy / "robot.yaml").write_text(text)
     with pytest.raises(ConfigError) as err:
         load_config(config_copy)

@@ -41,6 +41,63 @@ class Bump:
         return np.where((x >= self.x0) & (x <= self.x1), np.maximum(z, 0.0), 0.0)
 
 
+@dataclass(frozen=True)
+class Plate:
+    """The case-iv plate leaning on the main bump: its underside from the ground edge to the upper edge."""
+
+    x_ground: float  # front edge, on the ground
+    x_top: float  # upper edge (x of the underside's end)
+    z_top: float
+    thickness: float
+
+    @property
+    def angle(self) -> float:
+        """Rise of the plate toward -x (rad, > 0)."""
+        return math.atan2(self.z_top, self.x_ground - self.x_top)
+
+    def height_at(self, x: FloatArray) -> FloatArray:
+        """Height of the plate's top surface at x (-inf where there is no plate)."""
+        a = self.angle
+        c, s = math.cos(a), math.sin(a)
+        # top surface: the underside offset by the thickness along its upward normal (s, c)
+        x0, z0 = self.x_ground + self.thickness * s, self.thickness * c
+        x1, z1 = self.x_top + self.thickness * s, self.z_top + self.thickness * c
+        z = z0 + (x0 - x) * math.tan(a)
+        return np.where((x >= x1) & (x <= x0), z, np.where((x >= self.x_top) & (x < x1), z1, -np.inf))
+
+
+def lean_plate(bump: Bump, x_ground: float, length: float, thickness: float) -> Plate:
+    """The plate with its front edge on the ground at x_ground, leaning back on the cap bump.
+
+    Rotated down from vertical about its ground edge until it meets the cap: it touches the cap
+    tangentially if the tangent point lies within its length, else with its upper edge.
+    """
+    if x_ground <= bump.x1:
+        raise ValueError(f"plate front edge x = {x_ground:g} m is not in front of the bump (x > {bump.x1:g} m)")
+    r = bump.radius
+    cx, cz = (bump.x0 + bump.x1) / 2.0, bump.height - r
+    dx, dz = cx - x_ground, cz
+    dist = math.hypot(dx, dz)
+    tangent_len = math.sqrt(max(dist * dist - r * r, 0.0))
+    if tangent_len <= length:
+        # line from (x_ground, 0) tangent to the circle: the direction P->C turned by asin(r / d)
+        base = math.atan2(dz, dx)
+        a = base - math.asin(r / dist)  # the tangent above the circle
+        ux, uz = math.cos(a), math.sin(a)
+        return Plate(x_ground, x_ground + length * ux, length * uz, thickness)
+    # the upper edge rests on the cap: the point at distance ``length`` from the ground edge on the circle
+    # (the upper of the two intersections of two circles)
+    a_ = (dist * dist + length * length - r * r) / (2.0 * dist)
+    h = math.sqrt(max(length * length - a_ * a_, 0.0))
+    mx, mz = x_ground + a_ * dx / dist, a_ * dz / dist
+    px, pz = mx - h * dz / dist, mz + h * dx / dist
+    qx, qz = mx + h * dz / dist, mz - h * dx / dist
+    top = (px, pz) if pz > qz else (qx, qz)
+    if top[1] <= 0.0:
+        raise ValueError(f"a {length:g} m plate with its edge at x = {x_ground:g} m cannot reach the bump")
+    return Plate(x_ground, top[0], top[1], thickness)
+
+
 # Closest points come from the shared polyline code, also used on bags' own /terrain profiles.
 ClosestPoints = Closest
 
@@ -60,10 +117,10 @@ class Terrain:
             eb = config.extra_bump
             x0 = mb.length + eb.gap
             self.bumps.append(Bump(x0, x0 + eb.length, eb.height, "ellipse"))
-        self.plate: tuple[float, float, float] | None = None
+        self.plate: Plate | None = None
         if with_plate and case.plate:
             p = config.plate
-            self.plate = (p.start, p.start + p.length, p.thickness)
+            self.plate = lean_plate(self.main_bump, p.start, p.length, p.thickness)
         self.x_min = config.ground_start
         self.x_max = config.ground_end
         n = math.ceil((self.x_max - self.x_min) / resolution) + 1
@@ -74,8 +131,12 @@ class Terrain:
 
     @property
     def finish_x(self) -> float:
-        """The finish line: the last bump's front edge plus the margin in config."""
-        return self.bumps[-1].x1 + self.config.finish_margin
+        """The end of the trackway's obstacles: the last bump's front edge (S2.1, Fig. 6).
+
+        Beyond it the trackway is flat ground, so a robot whose rearmost part has passed it has
+        traversed everything the trackway poses (snake_core.shape.traversed).
+        """
+        return self.bumps[-1].x1
 
     def height(self, x: FloatArray | float) -> FloatArray:
         """Surface height above the ground at x."""
@@ -84,8 +145,7 @@ class Terrain:
         for bump in self.bumps:
             z = np.maximum(z, bump.height_at(xs))
         if self.plate is not None:
-            x0, x1, t = self.plate
-            z = np.where((xs >= x0) & (xs <= x1), np.maximum(z, t), z)
+            z = np.maximum(z, self.plate.height_at(xs))
         return z
 
     def profile(self, step: float = 0.002) -> tuple[FloatArray, FloatArray]:

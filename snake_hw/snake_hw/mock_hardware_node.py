@@ -265,7 +265,8 @@ def _build(hw: list[MockHardware]) -> Node:
     if placement not in ("trackway", "behind_bump"):
         raise NodeError(f"parameter placement: {placement!r} is not 'trackway' or 'behind_bump'")
     try:
-        twin = Twin(config, str(case), None if seed < 0 else seed, placement=placement)
+        # in lockstep the graph's DDS hops take no simulated time, so the twin adds them (contract 6)
+        twin = Twin(config, str(case), None if seed < 0 else seed, placement=placement, simulate_ros=lockstep)
     except TwinError as exc:
         raise NodeError(str(exc)) from exc
     climbing = placement == "behind_bump"

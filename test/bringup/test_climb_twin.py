@@ -35,7 +35,9 @@ def test_behind_bump_placement_is_straight_on_the_ground(config: SnakeConfig) ->
     gap = config.sim.placement.behind_bump_gap
     assert -gap - config.sim.placement.jitter <= track.x[0] <= -gap + config.sim.placement.jitter
     assert track.x[0] + r < 0.0  # the head wheel is short of the bump's rear edge
-    np.testing.assert_allclose(track.z, r + config.sim.placement.drop, atol=1e-6)  # active wheel too
+    # placed 1 mm up; the unloaded passive wheels hang on their arms down to the ground (S1.4)
+    np.testing.assert_allclose(track.z[:10], r, atol=1e-6)
+    assert track.z[10] == pytest.approx(r + config.sim.placement.drop, abs=1e-6)  # the active wheel has no arm
     np.testing.assert_allclose(twin.joint_angles(), 0.0, atol=1e-9)
 
 

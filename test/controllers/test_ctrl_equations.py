@@ -241,7 +241,7 @@ def test_ap_adds_eq5_speed_to_p_hc(config: SnakeConfig, name: str, sigma: float)
     hc = started(config, "P+HC", t0=0.0)
     obs = _ap_observation(0.01)
     diff = ap.update(0.01, obs).goal[:9] - hc.update(0.01, obs).goal[:9]
-    weight = np.array([2.94] * 9 + [5.88])
+    weight = np.asarray(config.robot.links.mass[1:]) * 9.81  # G_j from the link masses (docs/twin.md)
     expected = [0.0] + [
         0.01 * sigma * math.tanh(0.08 * eq5_sum(i, obs.torque, obs.force, obs.link_pitch, weight, 0, 2))
         for i in range(2, 10)

@@ -44,7 +44,11 @@ def test_shipped_gains_are_the_papers_in_si() -> None:
     assert p["P+BC(A)"].max_bend == pytest.approx(1.0471975511965976)
     ap = p["P+HC+AP(A)"]
     assert (ap.alpha, ap.n_a, ap.n_p) == (0.08, 0, 2)
-    assert ap.weight == pytest.approx((2.94,) * 9 + (5.88,))
+    assert ap.weight == ()  # G_j comes from the robot's link masses (docs/twin.md)
+    from snake_controllers.controllers.active_pushing import PAPER_WEIGHTS
+
+    built = build_controller("P+HC+AP(A)", config)
+    assert built.weight == pytest.approx(PAPER_WEIGHTS, rel=1e-3)  # type: ignore[attr-defined]
     assert (ap.sigma, p["P+HC+AP(B)"].sigma) == (0.013, 0.039)
 
 

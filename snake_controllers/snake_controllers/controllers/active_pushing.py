@@ -6,13 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snake_controllers.base import FloatArray
+from snake_controllers.base import ControllerError, FloatArray
 from snake_controllers.controllers.p_hc import HeadConformation, PHcParams
 from snake_controllers.equations import GravityPitch, eq5_push_rate, eq5_sum
 from snake_controllers.observation import CONTACT, IMU, MOTORS, Observation
 from snake_core.config import spec
+from snake_core.fsr import G
 
-PAPER_WEIGHTS = [2.94] * 9 + [5.88]
+# Eq. 5 prints G_j = 2.94 N (j = 1..9) and G_10 = 5.88 N; config/robot.yaml's masses carry them, so the
+# controller and the twin use one number (docs/twin.md, "Masses and lengths").
+PAPER_WEIGHTS = (2.94,) * 9 + (5.88,)
 
 
 @dataclass(frozen=True)
@@ -21,7 +24,7 @@ class PHcApParams(PHcParams):
     n_a: int = spec(0, ge=0, le=9, doc="links anterior to joint i in the Eq. 5 sum")
     n_p: int = spec(2, ge=0, le=9, doc="links posterior to joint i in the Eq. 5 sum")
     weight: tuple[float, ...] = spec(
-        PAPER_WEIGHTS, unit="N", ge=0.0, le=100.0, length=10, doc="G_j of Eq. 5 for j = 1..10"
+        [], unit="N", ge=0.0, le=100.0, doc="G_j of Eq. 5 for j = 1..10; empty: robot.links.mass[j] * g"
     )
     sigma: float = spec(0.013, unit="rad/s", ge=0.0, le=1.0, doc="sigma_i of Eq. 5: active pushing speed")
     gravity_pitch: GravityPitch = spec(
@@ -35,7 +38,13 @@ class HeadConformationActivePushing(HeadConformation):
     sensors = frozenset({MOTORS, CONTACT, IMU})
 
     def configure(self) -> None:
-        self.weight = np.asarray(self.params.weight, dtype=float)
+        given = self.params.weight
+        if given and len(given) != self.robot.n_pitch:
+            raise ControllerError(
+                f"weight: {len(given)} entries; G_1..G_{self.robot.n_pitch} needs {self.robot.n_pitch}"
+            )
+        # G_j is link j's weight: links 1..10 carry wheels 2..10 and the module (docs/conventions.md)
+        self.weight = np.asarray(given if given else np.asarray(self.robot.links.mass[1:]) * G, dtype=float)
         self.push: FloatArray = np.zeros(self.n)
 
     def extra_rate(self, obs: Observation) -> FloatArray:

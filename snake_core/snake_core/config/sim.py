@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 from snake_core.config._load import spec
 
@@ -23,12 +24,21 @@ class ServoModel:
     current_step: float = spec(0.00269, unit="A", gt=0.0, doc="Present Current (addr 126) unit")
     velocity_step: float = spec(0.229 * 2.0 * math.pi / 60.0, unit="rad/s", gt=0.0, doc="Present Velocity unit")
     armature: float = spec(0.005, unit=None, ge=0.0, le=1.0, doc="kg*m^2 rotor inertia reflected through the gears")
-    damping: float = spec(0.05, ge=0.0, le=10.0, doc="N*m*s/rad viscous gear-train loss, also with torque off")
-    friction: float = spec(0.02, unit="N*m", ge=0.0, le=2.0, doc="Coulomb gear-train friction, also with torque off")
-    overload_fraction: float = spec(
-        0.98, gt=0.0, le=1.0, doc="output at or above this fraction of the stall torque counts as overloaded"
+    damping: float = spec(
+        0.05, ge=0.0, le=10.0, doc="N*m*s/rad viscous gear-train loss at the output, also with torque off"
     )
-    overload_time: float = spec(1.5, unit="s", gt=0.0, le=60.0, doc="sustained overload before the servo shuts down")
+    friction: float = spec(
+        0.03, unit="N*m", ge=0.0, le=2.0, doc="Coulomb gear-train friction at the output, also with torque off"
+    )
+    overload_fraction: float = spec(
+        884.0 / 885.0,
+        gt=0.0,
+        le=1.0,
+        doc="drive at or above this fraction of its limit counts as overloaded (884/885: PWM Limit addr 36)",
+    )
+    overload_time: float = spec(
+        3.0, unit="s", gt=0.0, le=60.0, doc="drive held at its limit this long trips Overload (addr 70 bit 5)"
+    )
     temperature: float = spec(30.0, ge=-20.0, le=100.0, doc="degC reported as Present Temperature")
     active_wheel_torque: float = spec(
         2.9, unit="N*m", gt=0.0, le=20.0, doc="XM430-W210 stall torque at 14 V: 2.5 at 12 V, 3.0 at 14.8 V (e-manual)"
@@ -49,7 +59,9 @@ class ContactModel:
     solref_dampratio: float = spec(1.0, gt=0.0, le=10.0)
     solimp: tuple[float, ...] = spec([0.95, 0.99, 0.001], length=3, ge=0.0, doc="MuJoCo solimp d0, dwidth, width")
     margin: float = spec(0.0, unit="m", ge=0.0, le=0.01)
-    impratio: float = spec(1.0, ge=1.0, le=100.0, doc="friction-to-normal impedance ratio")
+    cone: Literal["pyramidal", "elliptic"] = spec("elliptic", doc="MuJoCo friction cone")
+    impratio: float = spec(3.0, ge=1.0, le=100.0, doc="friction-to-normal impedance ratio")
+    noslip_iterations: int = spec(0, ge=0, le=100, doc="MuJoCo noslip post-processing iterations (0: none)")
     tail_wheel: bool = spec(True, doc="a passive wheel pair without FSR at joint 10, as on every link end (2.1)")
     active_wheel_friction: float = spec(
         1.0, ge=0.0, le=5.0, doc="rubber tyre on the rubber sheet; the paper gives none (docs/twin.md)"
@@ -65,6 +77,36 @@ class Placement:
     drop: float = spec(0.001, unit="m", ge=0.0, le=0.05, doc="start this far above the terrain")
     behind_bump_gap: float = spec(
         0.06, unit="m", gt=0.0, le=0.5, doc="'behind_bump': the head wheel's centre this far behind x = 0 (S2.2)"
+    )
+
+
+@dataclass(frozen=True)
+class TimingModel:
+    """When readings reach the host and commands reach the servos (docs/twin.md, "Timing")."""
+
+    bus_read: float = spec(
+        0.004, unit="s", ge=0.0, le=0.03, doc="Fast Sync Read: servos sample to the bus node's stamp"
+    )
+    bus_write: float = spec(
+        0.001, unit="s", ge=0.0, le=0.03, doc="Sync Write after the read; goals act and states publish after it"
+    )
+    bridge_latency: float = spec(
+        0.020, unit="s", ge=0.0, le=0.1, doc="FSR/IMU sample to the bridge's stamp: ADC sweep and serial line"
+    )
+    ros_hop: float = spec(
+        0.001, unit="s", ge=0.0, le=0.05, doc="one DDS hop, publisher to subscriber callback (simulated in process)"
+    )
+    ros_hop_jitter: float = spec(
+        0.0005, unit="s", ge=0.0, le=0.05, doc="mean of the exponential tail added to each simulated hop"
+    )
+
+
+@dataclass(frozen=True)
+class FsrModel:
+    """The FSR-400 as a sensor (Interlink FSR 400 series data sheet)."""
+
+    threshold: float = spec(
+        0.2, unit="N", ge=0.0, le=5.0, doc="actuation force: below it one FSR is an open circuit and reads 0"
     )
 
 
@@ -90,6 +132,8 @@ class SimConfig:
     servo: ServoModel = spec(ServoModel())
     contact: ContactModel = spec(ContactModel())
     placement: Placement = spec(Placement())
+    timing: TimingModel = spec(TimingModel())
+    fsr: FsrModel = spec(FsrModel())
     noise: NoiseModel = spec(NoiseModel())
     vary: dict[str, str] = spec(
         {},

@@ -37,11 +37,22 @@ class ExtraBump:
 
 @dataclass(frozen=True)
 class Plate:
-    """The acrylic plate of case iv, present only while the initial shape is recorded."""
+    """The acrylic plate of case iv, present only while the initial shape is recorded.
+
+    It rests with its front edge on the ground in front of the main bump and leans back on the bump's
+    downhill (Fig. 6(b)), so the body laid over it touches a straight ramp instead of the push point
+    (docs/twin.md, "Case iv plate").
+    """
 
     length: float = spec(0.3, unit="m", gt=0.0, le=2.0)
     thickness: float = spec(0.006, unit="m", gt=0.0, le=0.05, doc="not given in the paper; 6 mm acrylic sheet assumed")
-    start: float = spec(0.49, unit="m", ge=-5.0, le=5.0, doc="x of the plate's rear edge")
+    start: float = spec(
+        0.63,
+        unit="m",
+        ge=-5.0,
+        le=5.0,
+        doc="x of the plate's front edge on the ground; it leans back on the main bump's downhill",
+    )
 
 
 @dataclass(frozen=True)
@@ -53,9 +64,6 @@ class TerrainConfig:
     plate: Plate = spec(Plate())
     ground_start: float = spec(-1.5, unit="m", lt=0.0, ge=-10.0, doc="x where the modelled ground begins")
     ground_end: float = spec(2.5, unit="m", gt=0.0, le=20.0, doc="x where the modelled ground ends")
-    finish_margin: float = spec(
-        0.05, unit="m", ge=0.0, le=2.0, doc="the finish line lies this far past the last bump's front edge"
-    )
 
 
 @dataclass(frozen=True)

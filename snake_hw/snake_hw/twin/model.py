@@ -23,6 +23,7 @@ class ModelOptions:
     """What goes into the model beyond the case: used by the tests' and benches' experiments."""
 
     flat_ground: bool = False  # no bumps and no plate (S1.3 drag experiment, weight check)
+    gravity: bool = True  # False: a bench rig without gravity (torque-speed and hold tests)
     drag_mass: float = 0.0  # kg hanging from the tail over a pulley (S1.3), 0 for none
     clamp_link: int | None = None  # link welded where it was placed, as on the S1.5 calibration beam
 
@@ -48,9 +49,17 @@ def _terrain_geoms(config: SnakeConfig, case: CaseConfig, options: ModelOptions)
     for i, bump in enumerate(terrain.bumps):
         geoms.append(_bump_geom("main_bump" if i == 0 else "extra_bump", bump))
     if terrain.plate is not None:
-        x0, x1, t = terrain.plate
+        # the leaning plate (snake_core.terrain.lean_plate): a box whose underside is the plate's line
+        pl = terrain.plate
+        a = pl.angle
+        length = math.hypot(pl.x_ground - pl.x_top, pl.z_top)
+        t = pl.thickness
+        cx = (pl.x_ground + pl.x_top) / 2 + t / 2 * math.sin(a)
+        cz = pl.z_top / 2 + t / 2 * math.cos(a)
+        # rotation about +y by a takes the box's x axis to (cos a, 0, -sin a): the plate falls toward +x
+        quat = _vec(math.cos(a / 2), 0, math.sin(a / 2), 0)
         geoms.append(
-            f'<geom name="plate" type="box" pos="{_vec((x0 + x1) / 2, 0, t / 2)}" size="{_vec((x1 - x0) / 2, 0.5, t / 2)}" '
+            f'<geom name="plate" type="box" pos="{_vec(cx, 0, cz)}" size="{_vec(length / 2, 0.5, t / 2)}" quat="{quat}" '
             f'{_TERRAIN} friction="0 0 0"/>'
         )
     return geoms
@@ -74,23 +83,37 @@ def _bump_geom(name: str, bump: Bump) -> str:
     )
 
 
-def kp_kv(config: SnakeConfig) -> tuple[float, float, float]:
-    """Position-mode stiffness (N*m/rad), damping (N*m*s/rad) and integral gain (N*m/(rad*s)).
+@dataclass(frozen=True)
+class ServoGains:
+    """The XM430 drive as MuJoCo terms (docs/twin.md, "Servos")."""
+
+    kp: float  # N*m/rad, position P term (inside the drive limit)
+    kd: float  # N*m*s/rad, position D term (inside the drive limit)
+    ki: float  # N*m/(rad*s), position I term
+    back_emf: float  # N*m*s/rad, the motor's speed-torque slope less the gear viscous loss (outside the limit)
+    drive_limit: float  # N*m, motor torque at full PWM and zero speed: output stall torque + gear Coulomb friction
+
+
+def servo_gains(config: SnakeConfig) -> ServoGains:
+    """The drive's gains from the e-manual and the data sheet line at the supply voltage.
 
     The XM430's position PID turns an error in encoder pulses into PWM (KPP = P/128, KPI = I/65536,
-    KPD = D/16 per e-manual, output limited at PWM Limit); PWM drives the DC motor, whose torque is
-    stall_torque * duty - (stall_torque / no_load_speed) * speed (back-EMF). The D and I terms are
-    taken per 1 ms servo tick.
+    KPD = D/16 per e-manual, output limited at PWM Limit); PWM drives the DC motor, whose torque at the
+    output is stall_torque * duty - (stall_torque / no_load_speed) * speed, gear losses included: the
+    data sheet's stall torque and no-load speed are measured at the horn. The motor side therefore
+    carries the gear Coulomb friction on top of the stall torque, and a back-EMF slope that with the
+    gear viscous loss makes the data sheet's slope. The D and I terms are taken per 1 ms servo tick.
     """
     servo = config.sim.servo
     m = config.motors
     per_rad = servo.encoder_ticks / (2 * math.pi)
-    per_pwm = servo.stall_torque / servo.pwm_limit
+    limit = servo.stall_torque + servo.friction
+    per_pwm = limit / servo.pwm_limit
     kp = per_pwm * (m.position_p_gain / 128.0) * per_rad
     kd = per_pwm * (m.position_d_gain / 16.0) * per_rad * 1e-3
     ki = per_pwm * (m.position_i_gain / 65536.0) * per_rad / 1e-3
-    back_emf = servo.stall_torque / servo.no_load_speed
-    return kp, kd + back_emf, ki
+    back_emf = max(servo.stall_torque / servo.no_load_speed - servo.damping, 0.0)
+    return ServoGains(kp, kd, ki, back_emf, limit)
 
 
 def build_mjcf(config: SnakeConfig, case: CaseConfig, options: ModelOptions | None = None) -> str:
@@ -154,11 +177,13 @@ def build_mjcf(config: SnakeConfig, case: CaseConfig, options: ModelOptions | No
         return "\n".join(parts)
 
     bodies = "\n".join(link_body(k) for k in range(robot.n_links)) + "\n" + "</body>" * robot.n_links
-    kp, kv, _ = kp_kv(config)
-    ts = servo.stall_torque
+    gains = servo_gains(config)
+    lim = gains.drive_limit
+    # the drive: position (or current) loop inside the PWM limit; the back-EMF slope is joint damping
+    # that the Twin switches on with torque (docs/twin.md, "Servos")
     actuators = [
-        f'<general name="pitch_{j}" joint="pitch_{j}" biastype="affine" gainprm="{_f(kp)}" biasprm="{_vec(0, -kp, -kv)}" '
-        f'forcelimited="true" forcerange="{_vec(-ts, ts)}"/>'
+        f'<general name="pitch_{j}" joint="pitch_{j}" biastype="affine" gainprm="{_f(gains.kp)}" '
+        f'biasprm="{_vec(0, -gains.kp, -gains.kd)}" forcelimited="true" forcerange="{_vec(-lim, lim)}"/>'
         for j in range(1, robot.n_pitch + 1)
     ]
     g = servo.active_wheel_gain
@@ -182,8 +207,9 @@ def build_mjcf(config: SnakeConfig, case: CaseConfig, options: ModelOptions | No
         )
     return f"""<mujoco model="vertical_bending_snake">
 <compiler angle="radian" autolimits="true"/>
-<option timestep="{_f(sim.timestep)}" gravity="0 0 -9.81" integrator="implicitfast" cone="pyramidal"
-  impratio="{_f(c.impratio)}" iterations="{sim.solver_iterations}" ls_iterations="10"/>
+<option timestep="{_f(sim.timestep)}" gravity="0 0 {-9.81 if options.gravity else 0.0}" integrator="implicitfast"
+  cone="{c.cone}" impratio="{_f(c.impratio)}" iterations="{sim.solver_iterations}" ls_iterations="10"
+  noslip_iterations="{c.noslip_iterations}"/>
 <size memory="4M"/>
 <worldbody>
 {chr(10).join(_terrain_geoms(config, case, options))}

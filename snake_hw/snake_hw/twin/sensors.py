@@ -24,6 +24,7 @@ class FsrBoard:
         self.fits = [(s.k, s.b) for s in config.fsr_calibration.sensors]
         self.noise = config.sim.noise.fsr_voltage
         self.step = config.sim.noise.fsr_voltage_step
+        self.threshold = config.sim.fsr.threshold
         self.rng = rng
         self._k = np.array([k for k, _ in self.fits])
         self._b = np.array([b for _, b in self.fits])
@@ -34,10 +35,11 @@ class FsrBoard:
     def voltages(self, wheel_force: FloatArray) -> FloatArray:
         """Voltages of FSR 1..20 for each wheel's force normal to its link; each side carries half.
 
-        Vectorised snake_core.fsr.voltage_from_force (test_twin_sensors checks they agree).
+        Vectorised snake_core.fsr.voltage_from_force (test_twin_sensors checks they agree). Below its
+        actuation force (sim.fsr.threshold, FSR 400 data sheet) an FSR stays an open circuit: 0 V.
         """
         halves = np.repeat(np.maximum(wheel_force, 0.0) / 2.0, 2)
-        loaded = halves > 0.0
+        loaded = halves > self.threshold
         resistance = np.exp((np.log(np.where(loaded, halves, 1.0)) - math.log(G) - self._b) / self._k)
         volts = np.where(loaded, self.v_ref * self.r_m / (resistance + self.r_m), 0.0)
         if self.noise > 0.0:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -26,7 +27,7 @@ from snake_core.signals import (
     WheelTrack,
 )
 from snake_core.terrain import Terrain
-from snake_hw.twin.model import ModelOptions, build_mjcf, kp_kv
+from snake_hw.twin.model import ModelOptions, build_mjcf, servo_gains
 from snake_hw.twin.placement import lay_behind_bump, lay_on_terrain, lay_straight
 from snake_hw.twin.sensors import FsrBoard
 
@@ -80,6 +81,8 @@ class Twin:
 
     ``placement``: "trackway" lays the robot over the main bump with wheel 8 on it (S2.2);
     "straight" lays it straight on the ground with the head wheel at ``head_x`` (S1.3 experiments).
+    ``simulate_ros``: add the DDS hops of the ROS graph to the readings and commands (in process, and in
+    lockstep where the graph's hops take no simulated time); False where they are real (docs/twin.md).
     """
 
     def __init__(
@@ -92,6 +95,7 @@ class Twin:
         head_x: float = 0.0,
         head_z: float | None = None,
         options: ModelOptions | None = None,
+        simulate_ros: bool = True,
     ) -> None:
         try:
             self.case = config.case(case)
@@ -162,8 +166,13 @@ class Twin:
         self.wheel_names = (*robot.wheel_names, ACTIVE_WHEEL)
 
         servo = config.sim.servo
-        self.kp, self.kv, self.ki = kp_kv(config)
+        self.gains = servo_gains(config)
+        self.kp, self.ki = self.gains.kp, self.gains.ki
+        # the velocity loop (mode 1) is not used on the pitch joints; a stiff-enough stand-in
+        self.kv_velocity = self.gains.kd + servo.stall_torque / servo.no_load_speed
         self.stall_torque = servo.stall_torque
+        self.drive_limit = self.gains.drive_limit
+        self._gear_damping = servo.damping
         self.k_tau = config.motors.torque_constant
         self.lower = np.array(robot.joint_limits.lower)
         self.upper = np.array(robot.joint_limits.upper)
@@ -177,7 +186,7 @@ class Twin:
         self._step = 0
         self._next_event = 0
         self._overload_pending = False
-        self._overload_torque = config.sim.servo.overload_fraction * servo.stall_torque
+        self._overload_torque = config.sim.servo.overload_fraction * self.drive_limit
         self._out = TwinReadings()
         self._contact_seq = 0
         self._last_positions: FloatArray | None = None
@@ -187,6 +196,14 @@ class Twin:
         self.backward_load = 0.0
         self.plate_present = self._plate_geom >= 0
         self.lockstep_timeouts = 0
+        timing = config.sim.timing
+        self.timing = timing
+        self.simulate_ros = simulate_ros
+        # the hops' jitter has its own stream, so the sensor noise of a seed does not depend on it
+        self._hop_rng = np.random.default_rng([self.seed, 0x70F])
+        self._motor_queue: deque[tuple[float, MotorReadings]] = deque()
+        self._sensor_queue: deque[tuple[float, ContactReadings, ImuReading, LinkPitchEstimate]] = deque()
+        self._pending: deque[tuple[int, JointCommand]] = deque()
         self._reset_servos()
         self._place()
 
@@ -262,6 +279,9 @@ class Twin:
     def reset(self) -> None:
         """Back to the placement before settling (time keeps running; the plate is put back)."""
         self._reset_servos()
+        self._pending.clear()
+        self._motor_queue.clear()
+        self._sensor_queue.clear()
         self.initial_shape = None
         self.set_backward_load(0.0)
         if self._plate_geom >= 0:
@@ -340,9 +360,15 @@ class Twin:
         self._torque_column = np.concatenate((self.torque_on, np.ones(n_yaw, dtype=bool)))
         self._error_column = np.concatenate((self.hw_error, self._yaw_errors))
         self._alert_column = np.concatenate((self.hw_error != 0, self._yaw_errors.astype(bool)))
-        m.actuator_gainprm[self._act, 0] = pos * self.kp + cur * 1.0 + vel * self.kv
+        g = self.gains
+        m.actuator_gainprm[self._act, 0] = pos * self.kp + cur * 1.0 + vel * self.kv_velocity
         m.actuator_biasprm[self._act, 1] = pos * -self.kp
-        m.actuator_biasprm[self._act, 2] = (pos | vel) * -self.kv
+        # inside the PWM limit: the position D term; the current and velocity loops cancel the back-EMF
+        # (they raise the PWM to hold their goal) until the drive saturates
+        m.actuator_biasprm[self._act, 2] = pos * -g.kd + cur * g.back_emf + vel * (g.back_emf - self.kv_velocity)
+        # a driven winding brakes with its back-EMF; a servo with torque off leaves it open
+        m.dof_damping[self._dadr] = self._gear_damping + live * g.back_emf
+        self._back_emf = live * g.back_emf
         self._apply_ctrl()
 
     def _apply_ctrl(self) -> None:
@@ -352,7 +378,8 @@ class Twin:
         if self._pos_only:
             np.multiply(self._pos_mask, target, out=d.ctrl[: self._n])
         else:
-            torque = np.minimum(np.maximum(self.k_tau * self.goal_current, -self.stall_torque), self.stall_torque)
+            # the current loop's goal torque; the actuator's force range is the drive limit (PWM at 100 %)
+            torque = self.k_tau * self.goal_current
             d.ctrl[: self._n] = self._pos * target + self._cur * torque + self._vel * self.goal_velocity
         d.ctrl[self._aw_act] = self.wheel_speed
 
@@ -361,7 +388,12 @@ class Twin:
         return out
 
     def _check_overload(self, elapsed: float) -> None:
-        """A servo whose output stays at its limit for overload_time shuts down (Hardware Error bit 5)."""
+        """A drive held at its PWM limit for overload_time shuts down (addr 70 bit 5, docs/twin.md "Overload").
+
+        The e-manual's Overload Error detects a persistent load beyond the maximum output; the Shutdown
+        register (addr 63, default 0x34) includes bit 5, so torque goes off until a reboot. The time at
+        the limit is a leaky count: time below it drains the count at the same rate.
+        """
         force = self.data.actuator_force[: self._n]
         if self.ki > 0:
             err = self.goal_position - self.data.qpos[self._qadr]
@@ -398,8 +430,52 @@ class Twin:
                 raise TwinError(f"unknown joint {name!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel")
         return pitch, wheel, yaw
 
+    def _hop(self) -> float:
+        """One simulated DDS hop (s): the configured latency plus an exponential tail; 0 when the hops are real."""
+        if not self.simulate_ros:
+            return 0.0
+        t = self.timing
+        return t.ros_hop + (float(self._hop_rng.exponential(t.ros_hop_jitter)) if t.ros_hop_jitter > 0 else 0.0)
+
     def write(self, command: JointCommand) -> None:
-        """Apply goals (rad, A or rad/s by mode); a mode change switches the servo. Bad input raises, changes nothing."""
+        """Send goals (rad, A or rad/s by mode) the way the bus node does; bad input raises, changes nothing.
+
+        The goals reach the servos when the next 31 Hz bus cycle that starts after they arrive (after the
+        simulated DDS hop) has read the states and written them (Sync Write): docs/twin.md, "Timing".
+        """
+        self._check_command(command)
+        arrive = self.time + self._hop()
+        rate = self.config.motors.rate
+        cycle = math.ceil(arrive * rate - 1e-9) / rate
+        act = cycle + self.timing.bus_read + self.timing.bus_write
+        step = max(math.ceil(act / self.dt - 1e-9), self._step)
+        self._pending.append((step, command))
+        self._next_event = min(self._next_event, step)
+
+    def _check_command(self, command: JointCommand) -> None:
+        """What the bus node refuses: a bad command is rejected whole (ValueError or TwinError)."""
+        goals = np.asarray(command.goal, dtype=float)
+        modes = np.asarray(command.mode, dtype=np.uint8)
+        if not (len(command.name) == modes.size == goals.size) or not (
+            np.isfinite(goals).all() and ((modes == 0) | (modes == 1) | (modes == 3)).all()
+        ):
+            command.check()  # names the joint and what was wrong
+        codes = self._codes.get(command.name)
+        if codes is None:
+            try:
+                codes = np.array([self._code[name] for name in command.name], dtype=int)
+            except KeyError as exc:
+                raise TwinError(
+                    f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
+                ) from None
+            if len(self._codes) < 64 and codes.size and codes.min() >= 0:
+                self._codes[command.name] = codes  # only pitch-only name sets take the fast path
+        wheel = codes == -1
+        if wheel.any() and np.any(modes[wheel] != MODE_VELOCITY):
+            raise TwinError("joint active_wheel: the active wheel takes velocity goals (mode 1)")
+
+    def _apply_command(self, command: JointCommand) -> None:
+        """The goals of a checked command act on the servos now; a mode change switches the servo."""
         goals = np.asarray(command.goal, dtype=float)
         modes = np.asarray(command.mode, dtype=np.uint8)
         codes = self._codes.get(command.name)
@@ -515,6 +591,8 @@ class Twin:
         m, d = self.model, self.data
         while True:
             if self._next_event <= self._step:
+                while self._pending and self._pending[0][0] <= self._step:
+                    self._apply_command(self._pending.popleft()[1])
                 self._sample_due()
                 continue
             if self._step >= target:
@@ -538,10 +616,22 @@ class Twin:
             self._sample_track()
             self._track_stream.n += 1
         self._next_event = min(s.due_step() for s in (self._motor_stream, self._sensor_stream, self._track_stream))
+        if self._pending:
+            self._next_event = min(self._next_event, self._pending[0][0])
 
     def read(self) -> TwinReadings:
-        """The records that fell due since the last read."""
-        out, self._out = self._out, TwinReadings()
+        """The records that reached the host since the last read (docs/twin.md, "Timing"), oldest first."""
+        now = self.time + 1e-9
+        out = self._out
+        mq, sq = self._motor_queue, self._sensor_queue
+        while mq and mq[0][0] <= now:
+            out.motors.append(mq.popleft()[1])
+        while sq and sq[0][0] <= now:
+            _, contact, imu, pitches = sq.popleft()
+            out.contacts.append(contact)
+            out.imu.append(imu)
+            out.link_pitches.append(pitches)
+        self._out = TwinReadings()
         return out
 
     # ----- sampling ------------------------------------------------------------------------------
@@ -556,25 +646,33 @@ class Twin:
         position, velocity, current, effort = values
         position[:n] = np.round(d.qpos[self._qadr] / self.tick) * self.tick
         velocity[:n] = np.round(d.qvel[self._dadr] / vstep) * vstep
-        current[:n] = np.round(d.actuator_force[:n] / self.k_tau / cstep) * cstep
+        # the winding's current: the drive's torque less the back-EMF braking (the gear losses are after it)
+        motor_torque = d.actuator_force[:n] - self._back_emf * d.qvel[self._dadr]
+        current[:n] = np.round(motor_torque / self.k_tau / cstep) * cstep
         effort[:n] = self.k_tau * current[:n]
         self._last_positions = position[:n]
-        self._out.motors.append(
-            MotorReadings(
-                stamp=self.time,
-                name=self.motor_names,
-                id=self.motor_ids,
-                valid=self._all_valid.copy(),
-                position=position,
-                velocity=velocity,
-                current=current,
-                effort=effort,
-                operating_mode=self._mode_column.copy(),
-                torque_enabled=self._torque_column.copy(),
-                hardware_error=self._error_column.copy(),
-                alert=self._alert_column.copy(),
-                temperature=self._temperature.copy(),
-                voltage=self._voltage.copy(),
+        # stamped when the Sync Read completes, published after the cycle's Sync Write (bus_node)
+        stamp = self.time + self.timing.bus_read
+        deliver = stamp + self.timing.bus_write + self._hop()
+        self._motor_queue.append(
+            (
+                max(deliver, self._motor_queue[-1][0] if self._motor_queue else -math.inf),
+                MotorReadings(
+                    stamp=stamp,
+                    name=self.motor_names,
+                    id=self.motor_ids,
+                    valid=self._all_valid.copy(),
+                    position=position,
+                    velocity=velocity,
+                    current=current,
+                    effort=effort,
+                    operating_mode=self._mode_column.copy(),
+                    torque_enabled=self._torque_column.copy(),
+                    hardware_error=self._error_column.copy(),
+                    alert=self._alert_column.copy(),
+                    temperature=self._temperature.copy(),
+                    voltage=self._voltage.copy(),
+                ),
             )
         )
 
@@ -608,37 +706,56 @@ class Twin:
         volts = self.fsr.voltages(truth)
         left, right = self.fsr.convert(volts)
         force = left + right
-        t = self.time
-        self._out.contacts.append(
-            ContactReadings(
-                stamp=t,
-                sequence=self._contact_seq,
-                board_time=t,
-                force=force,
-                force_left=left,
-                force_right=right,
-                voltage_left=volts[0::2].copy(),
-                voltage_right=volts[1::2].copy(),
-                contact=force > 0.0,
-            )
+        board = self.time
+        # the bridge stamps a line when it arrives: after the board's ADC sweep and the serial line
+        t = board + self.timing.bridge_latency
+        contact = ContactReadings(
+            stamp=t,
+            sequence=self._contact_seq,
+            board_time=board,
+            force=force,
+            force_left=left,
+            force_right=right,
+            voltage_left=volts[0::2].copy(),
+            voltage_right=volts[1::2].copy(),
+            contact=force > 0.0,
         )
         self._contact_seq += 1
         imu = self.config.robot.imu
         xm = self.data.xmat[self._imu_body]
         phi_link = math.atan2(xm[6], xm[0]) + float(self.rng.normal(0.0, self.config.sim.noise.imu_pitch))
         phi_imu = imu_pitch_from_link(wrap(phi_link), imu.offset)
-        self._out.imu.append(ImuReading(stamp=t, orientation=quaternion_from_imu_pitch(phi_imu), pitch=phi_imu))
+        imu_reading = ImuReading(stamp=t, orientation=quaternion_from_imu_pitch(phi_imu), pitch=phi_imu)
         theta = self._last_positions if self._last_positions is not None else self._quantise(self.data.qpos[self._qadr])
-        self._out.link_pitches.append(
-            LinkPitchEstimate(stamp=t, imu_pitch=phi_imu, pitch=link_pitches_from_imu(phi_imu, theta, imu.offset))
-        )
+        pitches = LinkPitchEstimate(stamp=t, imu_pitch=phi_imu, pitch=link_pitches_from_imu(phi_imu, theta, imu.offset))
+        deliver = max(t + self._hop(), self._sensor_queue[-1][0] if self._sensor_queue else -math.inf)
+        self._sensor_queue.append((deliver, contact, imu_reading, pitches))
 
     def wheel_track(self) -> WheelTrack:
-        """Wheel centres now (wheel_1..wheel_10, active_wheel), the stand-in for ArUco tracking (S2.4)."""
+        """Wheel centres now (wheel_1..wheel_10, active_wheel), the stand-in for ArUco tracking (S2.4).
+
+        S1.4: a wheel not pressed against the terrain hangs on its arm up to ``robot.wheels.arm_travel``
+        below its joint, along the link's normal, or less where the terrain stops it; pressed, its
+        centre is at the joint. The arm is light and turns freely, so this changes where the wheel is
+        seen, not the forces (docs/twin.md, "Sensors").
+        """
         xpos = self.data.xpos
-        return WheelTrack(
-            stamp=self.time, name=self.wheel_names, x=xpos[self._track_bodies, 0], z=xpos[self._track_bodies, 2]
-        )
+        x = xpos[self._track_bodies, 0].copy()
+        z = xpos[self._track_bodies, 2].copy()
+        travel = self.config.robot.wheels.arm_travel
+        if travel > 0.0:
+            n = self.config.robot.n_wheels
+            free = self.wheel_normal_forces() <= 0.0
+            if free.any():
+                terrain = self.terrain_with_plate if self.plate_present else self.terrain
+                # the gap under the wheel, vertically: on the trackway's slopes it differs from the
+                # normal gap by less than the 3 mm travel's cosine error, and it is cheap
+                gap = z[:n][free] - self.config.robot.wheels.radius - terrain.height(x[:n][free])
+                drop = np.clip(gap, 0.0, travel)
+                normal = self.data.xmat[self._wheel_bodies[free]][:, [2, 8]]  # the link's z axis (x, z)
+                x[:n][free] -= drop * normal[:, 0]
+                z[:n][free] -= drop * normal[:, 1]
+        return WheelTrack(stamp=self.time, name=self.wheel_names, x=x, z=z)
 
     def _sample_track(self) -> None:
         self._out.tracks.append(self.wheel_track())

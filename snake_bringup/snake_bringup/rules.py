@@ -141,7 +141,7 @@ class TrialRules:
         points = self._points(s)
         if s.wheel_x is not None and self.x0 is not None and points is not None:
             r = self.robot.wheels.radius
-            if shape.traversed(shape.rear_extent(points, r), self.terrain.finish_x):
+            if shape.traversed(shape.rear_support(points), self.terrain.finish_x):
                 return Ending(SUCCESS, RULE_TRAVERSED, t)
             if self.distance < -self.trial.stuck_distance and not self._on_main_bump(s):
                 return Ending(FAILURE, RULE_BACKWARD, t)

@@ -137,15 +137,16 @@ def self_collisions(points: FloatArray, height: float, wheel_radius: float) -> l
 
 
 def traversed(rear_x: float, finish_x: float) -> bool:
-    """The robot has traversed the trackway once its rearmost part is past the last obstacle's front edge.
+    """The robot has traversed the trackway once its rearmost support is past the last obstacle's front edge.
 
-    Beyond that edge the trackway is flat ground (S2.1, Fig. 6): no part of the body can touch a bump
-    again, so nothing of the trackway is left to traverse. No margin is needed or chosen.
+    A wheel on the ground bears on the point under its centre. Once the rearmost wheel's (the tail
+    pair's) is beyond the last bump's front edge, the whole body rests on the flat ground that runs to
+    the trackway's end (S2.1, Fig. 6): every obstacle of the trackway is behind it. No margin is chosen.
     """
     return rear_x > finish_x
 
 
-def rear_extent(points: FloatArray, wheel_radius: float) -> float:
-    """x of the rearmost part of the body: the rear rim of the tail wheel pair (at joint 10) or any wheel."""
+def rear_support(points: FloatArray) -> float:
+    """x of the rearmost wheel centre: wheels 1..10 at P_0..P_9 and the tail pair at joint 10 (P_10)."""
     n_links = points.shape[0] - 1
-    return float(points[:n_links, 0].min()) - wheel_radius
+    return float(points[:n_links, 0].min())

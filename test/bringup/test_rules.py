@@ -57,8 +57,8 @@ def test_traversed(config: SnakeConfig) -> None:
     r = make_rules(config)
     assert r.update(snap(0.0, start_x(), config, r.terrain)) is None
     finish = r.terrain.finish_x
-    # the rearmost part is the tail wheel pair's rim, one link behind wheel 10 (snake_core.shape.rear_extent)
-    rear = config.robot.links.length[9] + config.robot.wheels.radius
+    # the rearmost support is the tail wheel pair, one link behind wheel 10 (snake_core.shape.rear_support)
+    rear = config.robot.links.length[9]
     shifted = start_x() - start_x().min() + finish + rear + 0.001
     assert r.update(snap(49.0, shifted - 0.002, config, r.terrain)) is None  # the tail still over the bump
     ending = r.update(snap(50.0, shifted, config, r.terrain))

@@ -72,14 +72,13 @@ def test_traversed_when_the_rear_passes_the_last_bump(config: SnakeConfig) -> No
     for case in ("i", "v"):
         terrain = Terrain(config.terrain, config.case(case))
         assert terrain.finish_x == pytest.approx(terrain.bumps[-1].x1)  # no margin
-        r = config.robot.wheels.radius
         tail_to_head = sum(config.robot.links.length[:10])
-        head = terrain.finish_x + r + tail_to_head
+        head = terrain.finish_x + tail_to_head
         points = straight(config, head + 0.001)
-        assert shape.rear_extent(points, r) == pytest.approx(terrain.finish_x + 0.001)
-        assert shape.traversed(shape.rear_extent(points, r), terrain.finish_x)
+        assert shape.rear_support(points) == pytest.approx(terrain.finish_x + 0.001)  # the tail pair
+        assert shape.traversed(shape.rear_support(points), terrain.finish_x)
         points = straight(config, head - 0.001)
-        assert not shape.traversed(shape.rear_extent(points, r), terrain.finish_x)
+        assert not shape.traversed(shape.rear_support(points), terrain.finish_x)
 
 
 def test_points_from_tracked_wheels_match_the_chain(config: SnakeConfig) -> None:

@@ -203,7 +203,7 @@ class Twin:
         self._hop_rng = np.random.default_rng([self.seed, 0x70F])
         self._motor_queue: deque[tuple[float, MotorReadings]] = deque()
         self._sensor_queue: deque[tuple[float, ContactReadings, ImuReading, LinkPitchEstimate]] = deque()
-        self._pending: deque[tuple[int, JointCommand]] = deque()
+        self._pending: deque[tuple[int, JointCommand, NDArray[np.int_]]] = deque()
         self._reset_servos()
         self._place()
 
@@ -443,17 +443,17 @@ class Twin:
         The goals reach the servos when the next 31 Hz bus cycle that starts after they arrive (after the
         simulated DDS hop) has read the states and written them (Sync Write): docs/twin.md, "Timing".
         """
-        self._check_command(command)
+        codes = self._check_command(command)
         arrive = self.time + self._hop()
         rate = self.config.motors.rate
         cycle = math.ceil(arrive * rate - 1e-9) / rate
         act = cycle + self.timing.bus_read + self.timing.bus_write
         step = max(math.ceil(act / self.dt - 1e-9), self._step)
-        self._pending.append((step, command))
+        self._pending.append((step, command, codes))
         self._next_event = min(self._next_event, step)
 
-    def _check_command(self, command: JointCommand) -> None:
-        """What the bus node refuses: a bad command is rejected whole (ValueError or TwinError)."""
+    def _check_command(self, command: JointCommand) -> NDArray[np.int_]:
+        """What the bus node refuses: a bad command is rejected whole (ValueError or TwinError); its joint codes."""
         goals = np.asarray(command.goal, dtype=float)
         modes = np.asarray(command.mode, dtype=np.uint8)
         if not (len(command.name) == modes.size == goals.size) or not (
@@ -473,16 +473,16 @@ class Twin:
         wheel = codes == -1
         if wheel.any() and np.any(modes[wheel] != MODE_VELOCITY):
             raise TwinError("joint active_wheel: the active wheel takes velocity goals (mode 1)")
+        return codes
 
-    def _apply_command(self, command: JointCommand) -> None:
-        """The goals of a checked command act on the servos now; a mode change switches the servo."""
+    def _apply_command(self, command: JointCommand, codes: NDArray[np.int_]) -> None:
+        """The goals of a checked command (``codes`` from _check_command) act now; a mode change switches the servo."""
         goals = np.asarray(command.goal, dtype=float)
         modes = np.asarray(command.mode, dtype=np.uint8)
-        codes = self._codes.get(command.name)
         if (
-            codes is not None
-            and goals.size == codes.size == modes.size
-            and codes.size > 0  # only pitch-only name sets are cached
+            goals.size == codes.size == modes.size
+            and codes.size > 0
+            and codes.min() >= 0  # pitch joints only
             and self._all_position
             and not (modes != MODE_POSITION).any()
             and math.isfinite(float(goals.sum()))  # NaN or inf anywhere makes the sum non-finite
@@ -491,24 +491,8 @@ class Twin:
             self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
             self._apply_ctrl()
             return
-        if not (len(command.name) == modes.size == goals.size) or not (
-            np.isfinite(goals).all() and ((modes == 0) | (modes == 1) | (modes == 3)).all()
-        ):
-            command.check()  # names the joint and what was wrong
-        codes = self._codes.get(command.name)
-        if codes is None:
-            try:
-                codes = np.array([self._code[name] for name in command.name], dtype=int)
-            except KeyError as exc:
-                raise TwinError(
-                    f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
-                ) from None
-            if len(self._codes) < 64 and codes.size and codes.min() >= 0:
-                self._codes[command.name] = codes  # only pitch-only name sets take the fast path
         wheel = codes == -1
         if wheel.any():
-            if np.any(modes[wheel] != MODE_VELOCITY):
-                raise TwinError("joint active_wheel: the active wheel takes velocity goals (mode 1)")
             self.wheel_speed = float(goals[wheel][-1])
         sel = codes >= 0
         idx, modes, goals = codes[sel], modes[sel], goals[sel]
@@ -592,7 +576,8 @@ class Twin:
         while True:
             if self._next_event <= self._step:
                 while self._pending and self._pending[0][0] <= self._step:
-                    self._apply_command(self._pending.popleft()[1])
+                    _, cmd, codes = self._pending.popleft()
+                    self._apply_command(cmd, codes)
                 self._sample_due()
                 continue
             if self._step >= target:

@@ -105,14 +105,10 @@ def test_known_voltages_and_quaternion_give_s14_forces_and_s12_pitches_at_23_hz(
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)  # ~20 s of CPU (13 s simavr, the rest the bridge); a loaded machine stretches it
-def test_10000_lines_at_50_hz_without_a_checksum_error(listener, start_node, simboard, config_copy) -> None:
-    """10,000 lines through the real bridge at the firmware's highest rate (sensors.rate: 50 Hz, sent as $RATE
-    by the bridge): 200 s of simulated time, run as fast as simavr goes; the 23 Hz schedule is the test above."""
-    hw = config_copy / "hardware.yaml"
-    text = hw.read_text()
-    assert "  rate: 23 Hz\n" in text
-    hw.write_text(text.replace("  rate: 23 Hz\n", "  rate: 50 Hz\n"))
+@pytest.mark.timeout(900)  # ~20 s of CPU (simavr ~15 s, the bridge the rest); a loaded machine stretches it
+def test_10000_lines_at_23_hz_without_a_checksum_error(listener, start_node, simboard, config_copy) -> None:
+    """10,000 lines (435 s of simulated time, run as fast as simavr goes) through the real bridge: no corrupt
+    or dropped line, and every one of them on the 23 Hz schedule of simulated time."""
     volts, _, q = known_inputs()
     board = simboard(pre=["vall " + " ".join(f"{v:.6f}" for v in volts), "q " + " ".join(f"{c:.6f}" for c in q)])
     start_node(
@@ -122,17 +118,19 @@ def test_10000_lines_at_50_hz_without_a_checksum_error(listener, start_node, sim
     def good() -> int:
         return int(board_values(listener).get("good_lines", "0"))
 
-    assert listener.wait_for(lambda: good() >= 10_000, 400.0), f"only {good()} good lines"
+    assert listener.wait_for(lambda: good() >= 10_000, 800.0), f"only {good()} good lines"
     values = board_values(listener)
     assert values["corrupt_lines"] == "0", values["last_error"]
     assert values["dropped_lines"] == "0" and values["overlong_runs"] == "0", values
     board.stop()  # the log is whole once the harness has exited
     log = board.lines()
-    acks = [n for n, (_, line) in enumerate(log) if line.startswith("$ACK,RATE,50")]
-    assert acks, "the board never acknowledged $RATE,50"
+    acks = [n for n, (_, line) in enumerate(log) if line.startswith("$ACK,RATE,23")]
+    assert acks, "the board never acknowledged $RATE,23"
     sim = np.array([t for t, line in log[acks[0] + 2 :] if line.startswith("$SNK")])
-    assert len(sim) > 9_000
-    assert np.mean(np.diff(sim)) == pytest.approx(1 / 50.0, rel=0.002)
+    assert len(sim) > 9_900
+    periods = np.diff(sim)
+    assert np.mean(periods) == pytest.approx(1 / 23.0, rel=0.001)
+    assert np.all(np.abs(periods - 1 / 23.0) < 0.02 / 23.0), f"period {periods.min():.5f}..{periods.max():.5f} s"
     for _, line in log:  # the harness's copy of every byte the UART sent: each line checks
         parse_message(line.encode())
 

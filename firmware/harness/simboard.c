@@ -101,6 +101,7 @@ typedef struct {
 
 typedef struct {
     int present;
+    avr_cycle_count_t switching_until; /* an operating-mode switch in progress ignores writes */
     uint8_t regs[128];
     uint8_t pointer;
     int windex;
@@ -181,6 +182,13 @@ static void bno_write(uint8_t reg, uint8_t v)
     if (reg == 0x3F && (v & 0x20)) { /* RST_SYS */
         bno_reset_regs();
         return;
+    }
+    if (avr->cycle < bno.switching_until)
+        return;
+    if (reg == 0x3D && (v & 0x0F) != (bno.regs[0x3D] & 0x0F)) {
+        /* datasheet table 3-6: any mode -> CONFIG takes 19 ms, CONFIG -> any mode 7 ms */
+        int to_config = (v & 0x0F) == 0;
+        bno.switching_until = avr->cycle + avr_usec_to_cycles(avr, to_config ? 19000 : 7000);
     }
     if (reg == 0x3D || reg == 0x3E || reg == 0x3F || reg == 0x07 || reg == 0x3B || reg == 0x41 || reg == 0x42)
         bno.regs[reg] = v;

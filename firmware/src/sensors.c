@@ -172,7 +172,7 @@ uint16_t fsr_sample(uint16_t out[20], uint8_t cal_fsr)
 
 /* ---- BNO055 ---- */
 
-enum imu_state { IMU_PROBE, IMU_RUN, IMU_DOWN };
+enum imu_state { IMU_PROBE, IMU_CONFIG, IMU_RUN, IMU_DOWN };
 static uint8_t imu_state = IMU_PROBE;
 static uint8_t imu_seen; /* answered with its chip id at least once since boot */
 static uint8_t imu_fails;
@@ -186,14 +186,21 @@ static int8_t bno_write(uint8_t reg, uint8_t value)
     return twi_write(BNO_ADDR, msg, 2);
 }
 
-/* Chip id, then CONFIG -> normal power, page 0, internal clock -> NDOF fusion (datasheet 3.3, 4.3.61). */
-static int8_t bno_configure(void)
+/* Chip id, then CONFIG mode: the switch from a fusion mode takes 19 ms (datasheet table 3-6), so the
+ * rest of the set-up waits for the next sample. */
+static int8_t bno_enter_config(void)
 {
     uint8_t id = 0;
     if (twi_read_reg(BNO_ADDR, BNO_CHIP_ID, &id, 1) || id != BNO_CHIP_ID_VALUE)
         return -1;
-    if (bno_write(BNO_OPR_MODE, BNO_MODE_CONFIG) || bno_write(BNO_PAGE_ID, 0) || bno_write(BNO_PWR_MODE, 0) ||
-        bno_write(BNO_SYS_TRIGGER, 0) || bno_write(BNO_OPR_MODE, BNO_MODE_NDOF))
+    return bno_write(BNO_OPR_MODE, BNO_MODE_CONFIG);
+}
+
+/* Page 0, normal power, internal oscillator, then NDOF fusion (datasheet 3.3, 4.3.61); 7 ms to switch. */
+static int8_t bno_start_fusion(void)
+{
+    if (bno_write(BNO_PAGE_ID, 0) || bno_write(BNO_PWR_MODE, 0) || bno_write(BNO_SYS_TRIGGER, 0) ||
+        bno_write(BNO_OPR_MODE, BNO_MODE_NDOF))
         return -1;
     return 0;
 }
@@ -201,18 +208,27 @@ static int8_t bno_configure(void)
 uint16_t imu_step(int16_t q[4], uint32_t now_ms)
 {
     q[0] = q[1] = q[2] = q[3] = 0;
-    if (imu_state != IMU_RUN) {
-        if ((int32_t)(now_ms - imu_next_probe) < 0)
-            goto down;
-        imu_next_probe = now_ms + (imu_state == IMU_PROBE && now_ms < BNO_BOOT_MS ? 0 : BNO_RETRY_MS);
-        if (bno_configure())
-            goto down;
-        imu_seen = 1;
+    if (imu_state == IMU_CONFIG) {
+        if (bno_start_fusion()) {
+            imu_state = IMU_DOWN;
+            imu_next_probe = now_ms + BNO_RETRY_MS;
+            return ST_IMU_LOST;
+        }
         imu_state = IMU_RUN;
         imu_fails = 0;
         imu_checks = 0;
         imu_fresh = 0;
         return ST_IMU_NODATA; /* NDOF needs 7 ms after the switch: read it next sample */
+    }
+    if (imu_state != IMU_RUN) {
+        if ((int32_t)(now_ms - imu_next_probe) < 0)
+            goto down;
+        imu_next_probe = now_ms + (imu_state == IMU_PROBE && now_ms < BNO_BOOT_MS ? 0 : BNO_RETRY_MS);
+        if (bno_enter_config())
+            goto down;
+        imu_seen = 1;
+        imu_state = IMU_CONFIG;
+        return ST_IMU_NODATA;
     }
     if (++imu_checks >= BNO_MODE_CHECK) {
         uint8_t mode = 0;

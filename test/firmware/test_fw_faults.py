@@ -62,11 +62,16 @@ def test_imu_absent_at_boot_then_lost_mid_run_and_a_channel_stuck_at_the_rail(
     assert "stopped answering" in st.message
     t_lost = time.monotonic()
     assert listener.wait_for(lambda: publishing(listener, t_lost), 20.0), "forces stopped with the IMU"
-    # back, but reset to CONFIG mode behind the board's back: it reconfigures
+    # back, still in NDOF: the firmware's CONFIG -> NDOF set-up spans the 19 ms mode switch
     t3 = time.monotonic()
     board.event("imu on")
-    board.event("imu reset")
     wait_ok(listener, t3)
+    # a power glitch puts it back in CONFIG mode behind the board's back: the mode check (once a second)
+    # sees it, and the firmware configures it again
+    t3b = time.monotonic()
+    board.event("imu reset")
+    wait_fault(listener, "imu_lost", t3b)
+    wait_ok(listener, time.monotonic())
 
     # FSR 18 (Mega A1) shorted to the 3.3 V rail, then FSR 7 (ADS1015 U2 AIN2) too
     t4 = time.monotonic()

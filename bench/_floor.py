@@ -1,9 +1,9 @@
 """The physics floor of a trial: its own mj_step calls, captured from a real run, replayed alone on a copy of its model.
 
 A trial is deterministic for its seed, so one run captures what each mj_step call saw (the
-controls, the actuator gains, the applied forces, the contact switches, and the state wherever
-something other than mj_step moved it) and the replay repeats exactly those calls with nothing
-else around them. The replay must end bitwise where the trial ended: then it is the same physics,
+controls, the actuator gains, the joint damping, the applied forces, the contact switches, and the
+state wherever something other than mj_step moved it) and the replay repeats exactly those calls
+with nothing else around them. The replay must end bitwise where the trial ended: then it is the same physics,
 and its wall time is what the trial would take if messages, sensors, controller and bag cost nothing.
 """
 
@@ -32,6 +32,7 @@ class _Call:
     gain: np.ndarray | None = None
     bias: np.ndarray | None = None
     contype: np.ndarray | None = None
+    damping: np.ndarray | None = None
     state: np.ndarray | None = None
 
 
@@ -52,6 +53,7 @@ class Capture:
     _gain: np.ndarray | None = None
     _bias: np.ndarray | None = None
     _contype: np.ndarray | None = None
+    _damping: np.ndarray | None = None
     _xfrc: np.ndarray | None = None
 
     @property
@@ -81,6 +83,9 @@ class Capture:
             call.bias = self._bias = bias
         if self._contype is None or not np.array_equal(contype, self._contype):
             call.contype = self._contype = contype
+        # the twin switches the servos' back-EMF damping with their torque (docs/twin.md, "Servos")
+        if self._damping is None or not np.array_equal(m.dof_damping, self._damping):
+            call.damping = self._damping = m.dof_damping.copy()
         if self._xfrc is None or not np.array_equal(d.xfrc_applied, self._xfrc):
             call.xfrc = self._xfrc = d.xfrc_applied.copy()
         self.calls.append(call)
@@ -132,7 +137,7 @@ def replay(cap: Capture) -> tuple[float, bool]:
     m, d = copy.deepcopy(cap.model), copy.deepcopy(cap.data)
     calls = cap.calls
     step, set_state = mujoco.mj_step, mujoco.mj_setState
-    gain, bias, contype = m.actuator_gainprm, m.actuator_biasprm, m.geom_contype
+    gain, bias, contype, damping = m.actuator_gainprm, m.actuator_biasprm, m.geom_contype, m.dof_damping
     ctrl, xfrc = d.ctrl, d.xfrc_applied
     start = time.perf_counter()
     for c in calls:
@@ -144,6 +149,8 @@ def replay(cap: Capture) -> tuple[float, bool]:
             bias[:, 1:3] = c.bias
         if c.contype is not None:
             contype[:] = c.contype
+        if c.damping is not None:
+            damping[:] = c.damping
         if c.xfrc is not None:
             xfrc[:] = c.xfrc
         ctrl[:] = c.ctrl

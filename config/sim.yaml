@@ -41,7 +41,7 @@ sim:
   timing:                       # reading -> command -> actuation (docs/twin.md, "Timing")
     bus_read: 4 ms              # Fast Sync Read of 19 servos at 1 Mbps + the 1 ms FTDI latency timer
     bus_write: 1 ms             # Sync Write of 10 goals at 1 Mbps, after the read in the same 31 Hz cycle
-    bridge_latency: 20 ms       # ADC sweep of 20 channels + a ~175-byte line at 115200 baud (15 ms)
+    bridge_latency: 20 ms       # mid-sweep to line end: half the firmware's 12 ms sampling + 15 ms line at 115200 baud
     ros_hop: 1 ms               # one DDS hop on this machine (bench: sensor->command median 7 ms, p99 12 ms)
     ros_hop_jitter: 0.5 ms
   fsr:

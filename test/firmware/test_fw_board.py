@@ -155,7 +155,9 @@ def test_a_board_reset_gets_the_bridge_greeting_again(listener, start_node, simb
     )
     after = np.array([t for t, line in board.lines() if t > reset_at and line.startswith("$SNK")][1:])
     assert np.mean(np.diff(after)) == pytest.approx(1 / 30.0, rel=0.01)
-    boots = [line for _, line in board.lines() if line.startswith("$INF,boot")]
+    boots = [line for _, line in board.lines() if "$INF,boot" in line]
     assert len(boots) == 2
+    # a reset that lands mid-line cuts that line (the banner follows its start): at most that one is corrupt
+    cut = 0 if boots[1].startswith("$INF,boot") else 1
     values = board_values(listener)
-    assert values["corrupt_lines"] == "0", values["last_error"]
+    assert int(values["corrupt_lines"]) <= cut, values["last_error"]

@@ -86,8 +86,9 @@ class SerialLineReader:
                         if not data.startswith(b"$") and b"\n" in data:
                             data = data[data.index(b"\n") + 1 :]
                     for line in self.splitter.feed(data):
-                        if line.startswith(BOOT_BANNER) and self.greeting:
-                            # the board restarted (a DTR reset on open does that to a Mega): say it again
+                        if BOOT_BANNER in line and self.greeting:
+                            # the board restarted (a DTR reset on open does that to a Mega): say it again;
+                            # a reset mid-line glues the banner to the cut line, hence "in", not startswith
                             port.write(self.greeting)
                         self.on_line(line, arrival)
             except (serial.SerialException, OSError) as exc:

@@ -8,12 +8,9 @@ anterior end of link k-1, the tail pair at joint 10). ``snake_bringup.rules`` ca
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from snake_core.kinematics import chain_points
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -21,23 +18,6 @@ BoolArray = NDArray[np.bool_]
 
 class ShapeError(Exception):
     """Inputs that do not describe one chain (lengths that disagree)."""
-
-
-@dataclass(frozen=True)
-class Body:
-    """The chain's geometry: link lengths, masses, body height and the wheel radius (from RobotConfig)."""
-
-    lengths: tuple[float, ...]
-    masses: tuple[float, ...]
-    height: float
-    wheel_radius: float
-
-    def points(self, head: tuple[float, float], phi: ArrayLike) -> FloatArray:
-        """Chain points P_0..P_11 (kinematics.chain_points) for link pitches phi_0..phi_10."""
-        p = np.asarray(phi, dtype=float)
-        if p.size != len(self.lengths):
-            raise ShapeError(f"{p.size} link pitches for {len(self.lengths)} links")
-        return chain_points(head, p, self.lengths)
 
 
 def points_from_wheels(

@@ -100,9 +100,19 @@ def existing_path(text: str) -> Path:
     return _existing(text, Path.exists, "does not exist")
 
 
+MAX_NAME = 100
+
+
+def name(text: str) -> str:
+    """A name (controller, case, section): 1 to 100 printable characters."""
+    if not 0 < len(text) <= MAX_NAME or not text.isprintable():
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a name (1 to {MAX_NAME} printable characters)")
+    return text
+
+
 def names(text: str) -> list[str]:
-    """A comma-separated list of names, at least one."""
-    found = [n.strip() for n in text.split(",") if n.strip()]
-    if not found:
-        raise argparse.ArgumentTypeError(f"{_shown(text)} names nothing")
+    """A comma-separated list of names, at least one and at most 100."""
+    found = [name(n.strip()) for n in text.split(",", MAX_NAME) if n.strip()]
+    if not found or len(found) > MAX_NAME:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} names nothing" if not found else "more than 100 names")
     return found

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib.metadata import entry_points
 
 HELP = "tools for trial bags: export time series (and more, one subcommand each)"
 GROUP = "snake.bag_commands"
@@ -17,7 +16,9 @@ GROUP = "snake.bag_commands"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bag_command", metavar="SUBCOMMAND")
     sub.required = True
-    for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
+    from snake_bringup.cli import plugins
+
+    for ep in plugins(GROUP):
         try:
             module = ep.load()
         except Exception as exc:  # one broken plugin must not take the group down

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-from snake_core.argtypes import existing_dir
+from snake_core.argtypes import existing_dir, name
 from snake_core.config import ConfigError, check_file, config_dir, load_config, read_yaml, to_plain
 
 HELP = "validate the config files (check) or print the loaded values in SI units (show)"
@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     show.add_argument(
         "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
     )
-    show.add_argument("section", nargs="?", default=None, help="only this section (robot, motors, ...)")
+    show.add_argument("section", nargs="?", default=None, type=name, help="only this section (robot, motors, ...)")
 
 
 def _validate_controllers(config_dir_: Path | None) -> None:

@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 
 from snake_bringup.commands import trial
-from snake_core.argtypes import out_dir
+from snake_core.argtypes import name, out_dir
 from snake_core.config import CASE_NAMES
 
 HELP = "run the demo trial: P+HC on case i on the twin (what `make demo` runs)"
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=out_dir, default=Path("runs/demo"), help="folder for the trial (default: runs/demo)"
     )
-    parser.add_argument("--controller", default="P+HC", help="controller (default: P+HC)")
+    parser.add_argument("--controller", default="P+HC", type=name, help="controller (default: P+HC)")
     parser.add_argument("--case", default="i", choices=CASE_NAMES, help="case (default: i)")
 
 

@@ -9,14 +9,16 @@ from pathlib import Path
 from snake_bringup.engine import ResultError
 from snake_bringup.launcher import TrialLauncher, TrialPlan
 from snake_bringup.summary import print_summary, write_pictures
-from snake_core.argtypes import duration, existing_dir, out_dir, seed
+from snake_core.argtypes import duration, existing_dir, name, out_dir, seed
 from snake_core.config import CASE_NAMES, load_config
 
 HELP = "run one trial (twin or robot) through the ROS graph, record it, and summarise it"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--controller", required=True, help="registered controller name (see `snake controllers`)")
+    parser.add_argument(
+        "--controller", required=True, type=name, help="registered controller name (see `snake controllers`)"
+    )
     parser.add_argument("--case", required=True, choices=CASE_NAMES, help="terrain case of Section 2.3")
     parser.add_argument(
         "--hardware", choices=("sim", "real"), default="sim", help="the MuJoCo twin (default) or the robot"

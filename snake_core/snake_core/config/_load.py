@@ -173,13 +173,13 @@ class _Loader:
         if isinstance(value, bool):
             self.fail(key, value, "a number" + (f" in {unit}" if unit else ""))
         if isinstance(value, (int, float)):
-            if meta.get("unit_required") and value != 0:
-                example = ", ".join(f"'{value:g} {u}'" for u in UNITS.get(unit or "", {}))
-                self.fail(key, value, f"a quantity with its unit, one of {example} (a plain number is ambiguous here)")
             try:
                 number = float(value)
             except OverflowError:
                 self.fail(key, value, "a finite number")
+            if meta.get("unit_required") and number != 0 and math.isfinite(number):
+                example = ", ".join(f"'{number:g} {u}'" for u in UNITS.get(unit or "", {}))
+                self.fail(key, value, f"a quantity with its unit, one of {example} (a plain number is ambiguous here)")
         elif isinstance(value, str):
             text = value.strip()
             head, _, tail = text.partition(" ")

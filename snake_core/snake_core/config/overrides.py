@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import yaml
 
 from snake_core.config._load import ConfigError
+from snake_core.config._yaml import parse_yaml
 
 OVERRIDE_FILE = "(override)"
 
@@ -24,10 +24,14 @@ class OverrideError(Exception):
 
 def parse_value(text: str) -> Any:
     """A value as a YAML file would hold it: '0.12' is a number, '3 mm' a quantity string, '[1, 2]' a list."""
-    try:
-        return yaml.safe_load(text) if text.strip() else text
-    except yaml.YAMLError:
+    if not text.strip():
         return text
+    try:  # the strict reader: an alias bomb or deep nesting typed on the command line is refused, bounded
+        return parse_yaml(text, OVERRIDE_FILE)
+    except ConfigError as exc:
+        if exc.key == "(syntax)":
+            return text
+        raise
 
 
 def parse_override(text: str) -> tuple[str, Any]:

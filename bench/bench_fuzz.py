@@ -43,10 +43,10 @@ def _run(kind: str, count: int, body: object) -> str:
 def _floor() -> float:
     """Seconds to check one untouched shipped file: what each case costs without the hostile part."""
     files = sorted(config_dir().glob("*.yaml"))
-    start = time.perf_counter()
+    start = time.process_time()
     for path in files:
         check_file(path)
-    return (time.perf_counter() - start) / len(files)
+    return (time.process_time() - start) / len(files)
 
 
 def run(args: argparse.Namespace) -> Figures:
@@ -73,8 +73,9 @@ def run(args: argparse.Namespace) -> Figures:
         "fuzz.refused": figure(stats.refused, "cases"),
         "fuzz.failures": figure(len(failures), "failures", "0"),
         "fuzz.max_case_s": figure(
-            stats.max_seconds, "s", "< 2 s", floor=floor, ratio=stats.max_seconds / floor if floor else None
+            stats.max_seconds, "s CPU", "< 2 s", floor=floor, ratio=stats.max_seconds / floor if floor else None
         ),
+        "fuzz.max_case_wall_s": figure(stats.max_wall, "s", "< 20 s (a blocked case)"),
         "fuzz.max_message_bytes": figure(stats.max_message, "bytes", "<= 2048"),
         "fuzz.wall_s": figure(wall, "s"),
     }

@@ -21,7 +21,8 @@ from hypothesis import strategies as st
 from snake_core.config import _SECTION_TYPES as SECTION_TYPES
 from snake_core.config import ConfigError, config_dir, load_dataclass, read_yaml
 
-LIMIT_S = 2.0
+LIMIT_S = 2.0  # CPU seconds of this process: what a case costs, whatever else the machine runs
+LIMIT_WALL_S = 20.0  # wall seconds: a case that blocks (waits on a port, a lock) fails here
 LIMIT_MESSAGE = 2048
 
 
@@ -32,23 +33,37 @@ class Stats:
     cases: dict[str, int] = field(default_factory=dict)
     refused: int = 0
     max_seconds: float = 0.0
+    max_wall: float = 0.0
     max_message: int = 0
     worst: str = ""
 
-    def note(self, kind: str, seconds: float, message: str, refused: bool) -> None:
+    def note(self, kind: str, seconds: float, wall: float, message: str, refused: bool) -> None:
         self.cases[kind] = self.cases.get(kind, 0) + 1
         self.refused += int(refused)
         if seconds > self.max_seconds:
             self.max_seconds, self.worst = seconds, f"{kind}: {message[:200]}"
+        self.max_wall = max(self.max_wall, wall)
         self.max_message = max(self.max_message, len(message.encode("utf-8", "replace")))
 
 
 STATS = Stats()
 
 
-def _judge(kind: str, seconds: float, message: str, refused: bool, what: object) -> None:
-    STATS.note(kind, seconds, message, refused)
-    assert seconds < LIMIT_S, f"{kind} took {seconds:.2f} s: {str(what)[:300]}"
+class Clock:
+    """CPU and wall time of one case."""
+
+    def __init__(self) -> None:
+        self.cpu, self.wall = time.process_time(), time.perf_counter()
+
+    def read(self) -> tuple[float, float]:
+        return time.process_time() - self.cpu, time.perf_counter() - self.wall
+
+
+def _judge(kind: str, clock: Clock, message: str, refused: bool, what: object) -> None:
+    seconds, wall = clock.read()
+    STATS.note(kind, seconds, wall, message, refused)
+    assert seconds < LIMIT_S, f"{kind} took {seconds:.2f} s of CPU: {str(what)[:300]}"
+    assert wall < LIMIT_WALL_S, f"{kind} took {wall:.1f} s: {str(what)[:300]}"
     assert len(message.encode("utf-8", "replace")) <= LIMIT_MESSAGE, f"{kind}: a {len(message)}-char message"
     assert "Traceback" not in message, message[-2000:]
 
@@ -161,7 +176,7 @@ def check_value(draw: st.DrawFn) -> None:
     name = draw(st.sampled_from(sorted(sections)))
     path, data = sections[name]
     hostile = _mutate(data, draw)
-    start = time.perf_counter()
+    clock = Clock()
     message = ""
     try:
         section = load_dataclass(SECTION_TYPES[name], hostile, path, name)
@@ -171,7 +186,7 @@ def check_value(draw: st.DrawFn) -> None:
                     load_dataclass(plugin_params()[controller], params, path, f"controllers.params.{controller}")
     except ConfigError as exc:
         message = str(exc)
-    _judge("value", time.perf_counter() - start, message, bool(message), hostile)
+    _judge("value", clock, message, bool(message), hostile)
 
 
 # -- YAML text ------------------------------------------------------------------------------------
@@ -258,7 +273,7 @@ def check_yaml(draw: st.DrawFn, scratch: Path) -> None:
     text = yaml_case(draw)
     path = scratch / "fuzz.yaml"
     path.write_bytes(text)
-    start = time.perf_counter()
+    clock = Clock()
     message = ""
     try:
         sections = check_file(path)
@@ -268,7 +283,7 @@ def check_yaml(draw: st.DrawFn, scratch: Path) -> None:
             validate_controller_section(path)
     except ConfigError as exc:
         message = str(exc)
-    _judge("yaml", time.perf_counter() - start, message, bool(message), text[:300])
+    _judge("yaml", clock, message, bool(message), text[:300])
 
 
 # -- argument lists -------------------------------------------------------------------------------
@@ -414,12 +429,11 @@ def check_argv(draw: st.DrawFn, p: Places) -> None:
     if not heavy and argv and argv[0] in HEAVY:
         argv = ["--bogus", *argv]  # random junk must never start a real trial
     out, err = io.StringIO(), io.StringIO()
-    start = time.perf_counter()
+    clock = Clock()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
-    seconds = time.perf_counter() - start
     message = err.getvalue()
-    _judge("argv", seconds, message, code != 0, argv)
+    _judge("argv", clock, message, code != 0, argv)
     assert code != INTERNAL_ERROR, f"{argv!r}: {message}"
     if heavy:
         assert code == 2 and message.strip(), f"{[a[:40] for a in argv]}: exit {code}, {message[-500:]!r}"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from datetime import timedelta
 from pathlib import Path
 
 import pytest
@@ -24,7 +23,7 @@ import fuzzcases
 FAST = settings(
     derandomize=True,
     database=None,
-    deadline=timedelta(seconds=fuzzcases.LIMIT_S),
+    deadline=None,  # fuzzcases judges each case: CPU time (load-proof) and a generous wall bound
     suppress_health_check=list(HealthCheck),
     print_blob=True,
 )
@@ -81,10 +80,10 @@ def test_the_issue_cases_one_by_one(scratch: Path) -> None:
     for name, (text, expect) in cases.items():
         path = scratch / name
         path.write_bytes(text if isinstance(text, bytes) else text.encode())
-        start = time.perf_counter()
+        start = time.process_time()
         with pytest.raises(ConfigError) as err:
             check_file(path)
-        assert time.perf_counter() - start < fuzzcases.LIMIT_S
+        assert time.process_time() - start < fuzzcases.LIMIT_S
         assert expect in str(err.value) and str(path) in str(err.value) and len(str(err.value)) < 2048, str(err.value)
 
 

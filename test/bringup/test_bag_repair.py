@@ -294,3 +294,19 @@ def test_snake_analyze_names_the_repair_command_for_a_damaged_bag(tmp_path: Path
         code = main(["analyze", str(spec.trial_dir), "--quiet", "--out", str(tmp_path / "analysis")])
     assert code != 0 or "skipped" in err.getvalue()
     assert f"snake bag repair {spec.trial_dir / 'bag'}" in err.getvalue()
+
+
+def test_bag_info_without_metadata_counts_from_the_mcap(trial_bag: Path, tmp_path: Path) -> None:
+    from snake_bringup.cli import main
+
+    copy = tmp_path / "bag"
+    shutil.copytree(trial_bag, copy)
+    expected = read_info(copy)
+    (copy / METADATA_FILE).write_text("rosbag2_bagfile_information: [not, a, mapping]\n")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        assert main(["bag", "info", str(copy)]) == 0
+    assert "counted from the MCAP" in err.getvalue() and "complete" in err.getvalue()
+    assert f"Messages:          {expected.message_count}" in out.getvalue().splitlines()
+    for topic in expected.topics:
+        assert f"Topic: {topic.name} | Type: {topic.type} | Count: {topic.message_count} |" in out.getvalue()

@@ -81,7 +81,9 @@ def main(args: argparse.Namespace) -> int:
 
         info = BagInfo(
             relative_file_paths=(read.path.name,),
-            topics=tuple(TopicInfo(name=t, type="", message_count=n) for t, n in read.counts.items()),
+            topics=tuple(
+                TopicInfo(name=t, type=read.types.get(t, ""), message_count=n) for t, n in read.counts.items()
+            ),
             starting_time_ns=read.start_ns,
             duration_ns=read.end_ns - read.start_ns,
         )

@@ -31,6 +31,7 @@ class ReadBack:
     complete: bool = False
     error: str = ""
     counts: dict[str, int] = field(default_factory=dict)
+    types: dict[str, str] = field(default_factory=dict)  # topic -> its schema name
     start_ns: int = 0
     end_ns: int = 0
     chunks: int = 0
@@ -143,6 +144,11 @@ def scan(path: Path | str) -> ReadBack:
         complete=found.complete,
         error=describe_damage(found),
         counts=_counts(resolved.channels, resolved.messages),
+        types={
+            c.topic: resolved.schemas[c.schema_id].name
+            for c in resolved.channels.values()
+            if c.schema_id in resolved.schemas
+        },
         start_ns=min(times, default=0),
         end_ns=max(times, default=0),
         chunks=len(found.chunks),

@@ -132,14 +132,14 @@ def capture(run: Callable[[], object]) -> Capture:
     return cap
 
 
-def replay(cap: Capture) -> tuple[float, bool]:
-    """Wall seconds of the captured calls replayed alone, and whether they end bitwise where the run did."""
+def replay(cap: Capture, clock: Callable[[], float] = time.perf_counter) -> tuple[float, bool]:
+    """Seconds (wall, or the clock given) of the captured calls replayed alone, and whether they end bitwise where the run did."""
     m, d = copy.deepcopy(cap.model), copy.deepcopy(cap.data)
     calls = cap.calls
     step, set_state = mujoco.mj_step, mujoco.mj_setState
     gain, bias, contype, damping = m.actuator_gainprm, m.actuator_biasprm, m.geom_contype, m.dof_damping
     ctrl, xfrc = d.ctrl, d.xfrc_applied
-    start = time.perf_counter()
+    start = clock()
     for c in calls:
         if c.state is not None:
             set_state(m, d, c.state, _STATE)
@@ -155,6 +155,6 @@ def replay(cap: Capture) -> tuple[float, bool]:
             xfrc[:] = c.xfrc
         ctrl[:] = c.ctrl
         step(m, d, nstep=c.nstep)
-    wall = time.perf_counter() - start
+    wall = clock() - start
     same = bool(np.array_equal(d.qpos, cap.final_qpos) and np.array_equal(d.qvel, cap.final_qvel))
     return wall, same

@@ -35,12 +35,14 @@ def wave_goals(shape: np.ndarray, t: float) -> np.ndarray:
     return shape[:9] + 0.1 * np.sin(2.0 * np.pi * 0.2 * t - 0.6 * np.arange(9))
 
 
-def _trial(config: SnakeConfig, controller: str, case: str, out: Path, max_duration: float, n: int) -> float:
-    """Wall seconds of one recorded in-process trial, exactly as `snake campaign` runs it."""
+def _trial(
+    config: SnakeConfig, controller: str, case: str, out: Path, max_duration: float, n: int
+) -> tuple[float, float]:
+    """Wall and CPU seconds of one recorded in-process trial, exactly as `snake campaign` runs it."""
     spec = TrialSpec(controller, case, 0, out / f"run{n}", max_duration=max_duration, record=True)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     run_trial(spec, config)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def bench_trials(controllers: tuple[str, ...], case: str, max_duration: float, repeats: int) -> Figures:
@@ -54,11 +56,14 @@ def bench_trials(controllers: tuple[str, ...], case: str, max_duration: float, r
                     TrialSpec(name, case, 0, out / "capture", max_duration=max_duration, record=True), config
                 )
             )
-            trials, floors, same = [], [], True
+            trials, floors, trial_cpu, floor_cpu, same = [], [], [], [], True
             for n in range(repeats):  # interleaved, so both see the same load
-                trials.append(_trial(config, name, case, out / name, max_duration, n))
+                wall, cpu = _trial(config, name, case, out / name, max_duration, n)
+                trials.append(wall)
+                trial_cpu.append(cpu)
                 wall, bitwise = replay(cap)
                 floors.append(wall)
+                floor_cpu.append(replay(cap, time.process_time)[0])
                 same = same and bitwise
             sim = cap.sim_seconds
             trial_rtf, floor_rtf = sim / statistics.median(trials), sim / statistics.median(floors)
@@ -66,6 +71,9 @@ def bench_trials(controllers: tuple[str, ...], case: str, max_duration: float, r
             figures[f"{key}.rtf"] = figure(
                 trial_rtf, "x", f"ratio >= {GOALS.get(name, 0.6)}", floor=floor_rtf, ratio=trial_rtf / floor_rtf
             )
+            # CPU seconds: the same ratio with what the other engineers' load takes out
+            cpu_rtf, cpu_floor = sim / statistics.median(trial_cpu), sim / statistics.median(floor_cpu)
+            figures[f"{key}.rtf_cpu"] = figure(cpu_rtf, "x", "", floor=cpu_floor, ratio=cpu_rtf / cpu_floor)
             figures[f"{key}.sim_seconds"] = figure(sim, "s")
             figures[f"{key}.floor_bitwise"] = figure(float(same), "bool", "1")
     return figures

@@ -1,9 +1,10 @@
 """The physics floor of a trial: its own mj_step calls, captured from a real run, replayed alone on a copy of its model.
 
 A trial is deterministic for its seed, so one run captures what each mj_step call saw (the
-controls, the actuator gains, the joint damping, the applied forces, the contact switches, and the
-state wherever something other than mj_step moved it) and the replay repeats exactly those calls
-with nothing else around them. The replay must end bitwise where the trial ended: then it is the same physics,
+controls, the applied forces, every model number the twin may change between steps (MODEL_FIELDS:
+actuator gains, joint damping and friction, contact switches), and the state wherever something
+other than mj_step moved it) and the replay repeats exactly those calls with nothing
+else around them. The replay must end bitwise where the trial ended: then it is the same physics,
 and its wall time is what the trial would take if messages, sensors, controller and bag cost nothing.
 """
 
@@ -22,6 +23,23 @@ import numpy as np
 import snake_hw.twin.twin as twin_module
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+# Model arrays a twin may write between steps: servo torque and mode (gains), the back-EMF damping it
+# switches with torque (docs/twin.md, "Servos"), gear losses, the plate's contact.
+MODEL_FIELDS = (
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "actuator_ctrlrange",
+    "actuator_forcerange",
+    "dof_damping",
+    "dof_frictionloss",
+    "dof_armature",
+    "jnt_stiffness",
+    "qpos_spring",
+    "geom_contype",
+    "geom_conaffinity",
+    "geom_friction",
+    "eq_data",
+)
 
 
 @dataclass
@@ -29,10 +47,7 @@ class _Call:
     nstep: int
     ctrl: np.ndarray
     xfrc: np.ndarray | None = None
-    gain: np.ndarray | None = None
-    bias: np.ndarray | None = None
-    contype: np.ndarray | None = None
-    damping: np.ndarray | None = None
+    model: dict[str, np.ndarray] = field(default_factory=dict)
     state: np.ndarray | None = None
 
 
@@ -50,10 +65,7 @@ class Capture:
     _m: Any = None
     _d: Any = None
     _last: tuple[np.ndarray, np.ndarray, float] | None = None
-    _gain: np.ndarray | None = None
-    _bias: np.ndarray | None = None
-    _contype: np.ndarray | None = None
-    _damping: np.ndarray | None = None
+    _model: dict[str, np.ndarray] = field(default_factory=dict)
     _xfrc: np.ndarray | None = None
 
     @property
@@ -76,16 +88,13 @@ class Capture:
                 state = np.empty(mujoco.mj_stateSize(m, _STATE))
                 mujoco.mj_getState(m, d, state, _STATE)
                 call.state = state
-        gain, bias, contype = m.actuator_gainprm[:, 0].copy(), m.actuator_biasprm[:, 1:3].copy(), m.geom_contype.copy()
-        if self._gain is None or not np.array_equal(gain, self._gain):
-            call.gain = self._gain = gain
-        if self._bias is None or not np.array_equal(bias, self._bias):
-            call.bias = self._bias = bias
-        if self._contype is None or not np.array_equal(contype, self._contype):
-            call.contype = self._contype = contype
-        # the twin switches the servos' back-EMF damping with their torque (docs/twin.md, "Servos")
-        if self._damping is None or not np.array_equal(m.dof_damping, self._damping):
-            call.damping = self._damping = m.dof_damping.copy()
+        for name in MODEL_FIELDS:
+            value = getattr(m, name, None)
+            if value is None:
+                continue
+            last = self._model.get(name)
+            if last is None or not np.array_equal(value, last):
+                call.model[name] = self._model[name] = np.array(value, copy=True)
         if self._xfrc is None or not np.array_equal(d.xfrc_applied, self._xfrc):
             call.xfrc = self._xfrc = d.xfrc_applied.copy()
         self.calls.append(call)
@@ -137,20 +146,13 @@ def replay(cap: Capture, clock: Callable[[], float] = time.perf_counter) -> tupl
     m, d = copy.deepcopy(cap.model), copy.deepcopy(cap.data)
     calls = cap.calls
     step, set_state = mujoco.mj_step, mujoco.mj_setState
-    gain, bias, contype, damping = m.actuator_gainprm, m.actuator_biasprm, m.geom_contype, m.dof_damping
     ctrl, xfrc = d.ctrl, d.xfrc_applied
     start = clock()
     for c in calls:
         if c.state is not None:
             set_state(m, d, c.state, _STATE)
-        if c.gain is not None:
-            gain[:, 0] = c.gain
-        if c.bias is not None:
-            bias[:, 1:3] = c.bias
-        if c.contype is not None:
-            contype[:] = c.contype
-        if c.damping is not None:
-            damping[:] = c.damping
+        for name, value in c.model.items():
+            getattr(m, name)[...] = value
         if c.xfrc is not None:
             xfrc[:] = c.xfrc
         ctrl[:] = c.ctrl

@@ -9,6 +9,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -109,7 +110,13 @@ def _local(trials: list[Trial], jobs: int, cfg: str | None) -> Iterator[tuple[Tr
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                yield futures[future], future.result()
+                try:
+                    result = future.result()
+                except BrokenProcessPool as exc:
+                    raise CampaignError(
+                        f"a worker process died ({exc}); the finished trials are kept: run the same command to resume"
+                    ) from exc
+                yield futures[future], result
 
 
 def _ray(trials: list[Trial], address: str, cfg: str | None) -> Iterator[tuple[Trial, TrialResult]]:

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from snake_bringup.campaign import (
+    CampaignError,
     Progress,
     default_controllers,
     outcome_reasons,
@@ -136,9 +137,13 @@ def main(args: argparse.Namespace) -> int:
     )
     progress = Progress(len(specs))
     start = time.monotonic()
-    results = run_campaign(
-        specs, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
-    )
+    try:
+        results = run_campaign(
+            specs, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
+        )
+    except CampaignError as exc:
+        print(f"\nsnake campaign: {exc}", file=sys.stderr)
+        return 1
     wall = time.monotonic() - start
     table = success_table(results, controllers, args.cases)
     (args.out / "success.md").write_text(f"# Success (trials succeeded / run)\n\n{table}\n")

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from snake_bringup.campaign import Progress, outcome_reasons
+from snake_bringup.campaign import CampaignError, Progress, outcome_reasons
 from snake_bringup.commands.campaign import add_vary_arguments, parse_varies, selection_problem
 from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
 from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
@@ -77,9 +77,13 @@ def main(args: argparse.Namespace) -> int:
     )
     progress = Progress(len(trials))
     start = time.monotonic()
-    results = run_sweep(
-        trials, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
-    )
+    try:
+        results = run_sweep(
+            trials, jobs=args.jobs, config_dir=args.config_dir, on_done=progress.update, ray_address=args.ray_address
+        )
+    except CampaignError as exc:
+        print(f"\nsnake sweep: {exc}", file=sys.stderr)
+        return 1
     wall = time.monotonic() - start
     wins = sum(r.outcome == "success" for r in results)
     print(f"\n{wins}/{len(results)} trials succeeded ({wall:.0f} s wall)")

@@ -85,3 +85,12 @@ def test_grid_spans_the_range() -> None:
     v = parse_vary("controllers.params.P+HC.gain=0.2:0.6")
     assert v.grid(3) == pytest.approx([0.2, 0.4, 0.6])
     assert v.grid(1) == pytest.approx([0.4])
+
+
+def test_every_documented_range_names_a_key_and_loads_at_both_ends() -> None:
+    from snake_core.config.overrides import check_keys
+
+    documented = load_config().sim.vary
+    varies = [parse_vary(key, documented) for key in documented]
+    check_keys(varies)  # raises ConfigError naming the key if a documented end is outside the schema's range
+    assert all(v.lo < v.hi for v in varies)

@@ -310,3 +310,23 @@ def test_bag_info_without_metadata_counts_from_the_mcap(trial_bag: Path, tmp_pat
     assert f"Messages:          {expected.message_count}" in out.getvalue().splitlines()
     for topic in expected.topics:
         assert f"Topic: {topic.name} | Type: {topic.type} | Count: {topic.message_count} |" in out.getvalue()
+
+
+def test_repair_out_writes_a_new_bag_and_touches_nothing_of_the_old(trial_bag: Path, tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Reader
+
+    copy = tmp_path / "bag"
+    shutil.copytree(trial_bag, copy)
+    mcap = next(copy.glob("*.mcap"))
+    layout = layout_of(mcap)
+    mcap.write_bytes(layout.mcap[: layout.chunks[3][1]])
+    before = {p.name: p.read_bytes() for p in copy.iterdir()}
+    report = repair(copy, tmp_path / "fixed")
+    assert {p.name: p.read_bytes() for p in copy.iterdir()} == before
+    assert report.output == tmp_path / "fixed" / "fixed_0.mcap"
+    expected = sum((held for _, _, held in layout.chunks[:4]), Counter())
+    assert messages_of(report.output) == expected
+    with Reader(tmp_path / "fixed") as reader:
+        assert sum(1 for _ in reader.messages()) == sum(expected.values())
+    with pytest.raises(RepairError, match="not an empty directory"):
+        repair(copy, tmp_path / "fixed")

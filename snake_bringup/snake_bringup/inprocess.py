@@ -19,12 +19,14 @@ from typing import Any
 
 import numpy as np
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
 
 from snake_bringup.engine import (
     Action,
     ApplyConditions,
     Command,
     ControllerStarted,
+    Diagnostic,
     Done,
     Finish,
     Interrupt,
@@ -49,6 +51,7 @@ from snake_controllers.base import build_controller
 from snake_controllers.loop import ControllerLoop, Tick
 from snake_core.config import SnakeConfig
 from snake_core.signals import ContactReadings, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
+from snake_hw.mock_hardware_node import twin_diagnostics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import TerrainProfile
 from snake_ros import cdrpack, msgconv, topics
@@ -67,7 +70,11 @@ TOPIC_TYPES = {
     topics.TERRAIN: "snake_msgs/msg/TerrainProfile",
     topics.CONTROLLER_STATUS: "snake_msgs/msg/ControllerStatus",
     topics.TRIAL_STATUS: "snake_msgs/msg/TrialStatus",
+    topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    topics.CLOCK: "rosgraph_msgs/msg/Clock",
 }
+# What the mock node publishes besides (its rate), so an in-process bag has every topic of a ROS one.
+DIAGNOSTICS_PERIOD = 1.0  # s of twin time, as mock_hardware_node
 
 
 class InProcessError(Exception):
@@ -156,6 +163,10 @@ class InProcessTrial:
         self.dt = 1.0 / config.controllers.rate
         self.status_every = max(1, round(config.controllers.rate / self.engine.trial.status_rate))
         self.ticks = 0
+        self._answers: list[Done] = []  # what the engine hears after the next control period
+        self.next_diagnostics = 0.0
+        self.wall_start = time.monotonic()
+        self.sim_start = self.twin.time
         self.latest = _Latest()
         self.result: TrialResult | None = None
         self.on_action: Callable[[Action], None] | None = None  # a test's window into the trial
@@ -210,7 +221,13 @@ class InProcessTrial:
         twin = self.twin
         twin.step(self.dt)
         t = twin.time
+        self.rec.write(topics.CLOCK, Clock(clock=msgconv.to_time(t)), t)
         self.drain(twin.read())
+        if t >= self.next_diagnostics:
+            self.next_diagnostics = t + DIAGNOSTICS_PERIOD
+            self.diagnostics(t)
+            if self.engine.done:
+                return
         tick = self.loop.tick(t)
         self.latest.tick = tick
         if tick.command is None:
@@ -222,11 +239,24 @@ class InProcessTrial:
         if self.rec.bag is not None:
             self.rec.pack(topics.CONTROLLER_STATUS, self._status_bytes, tick, t)
         self.ticks += 1
+        answers, self._answers = self._answers, []
+        for answer in answers:
+            self.execute(self.engine.handle(answer, t))
         self.execute(self.engine.poll(time.monotonic()))
         if self.ticks % self.status_every == 0 and not self.engine.done:
             self.execute(self.engine.tick(self.sample(t)))
             if not self.engine.done:
                 self._write_status()
+
+    def diagnostics(self, t: float) -> None:
+        """The mock node's /diagnostics, recorded, and told to the engine as the supervisor tells it."""
+        wall = time.monotonic() - self.wall_start
+        rtf = (t - self.sim_start) / wall if wall > 0 else 0.0
+        msg = twin_diagnostics(self.twin, self.config, {"real_time_factor": f"{rtf:.2f}", "runner": "in-process"})
+        self.rec.write(topics.DIAGNOSTICS, msg, t)
+        for status in msg.status:
+            name, level, message, fault = msgconv.diagnostic_from_msg(status)
+            self.execute(self.engine.handle(Diagnostic(name, level, message, fault), t))
 
     def drain(self, readings: TwinReadings) -> None:
         b, rec, latest = self.loop.builder, self.rec, self.latest
@@ -302,8 +332,11 @@ class InProcessTrial:
                 ok, message = self.loop.start(t)
                 return engine.handle(ControllerStarted(ok, message), t)
             case StopController():
+                # answered after the next control period, as the node's answer comes while it keeps ticking:
+                # the bag gets the controller's HOLDING status, as a ROS bag does
                 self.loop.stop()
-                return engine.handle(Done(action), t)
+                self._answers.append(Done(action))
+                return []
             case SafeState(mode=mode):
                 if mode == "off":
                     ok, message = twin.set_torque((), False)
@@ -333,6 +366,9 @@ class InProcessTrial:
         if self.result is not None:
             return
         self.execute(self.engine.handle(Interrupt(reason), self.twin.time))
+        for answer in self._answers:  # no more control periods: answer now
+            self.execute(self.engine.handle(answer, self.twin.time))
+        self._answers = []
         if self.result is None:  # an end sequence that cannot run to its end still leaves a result
             self.execute([Finish(self.engine.result())])
 

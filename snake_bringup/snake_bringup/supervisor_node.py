@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import secrets
 import sys
 import time
 from collections.abc import Callable
@@ -68,6 +70,7 @@ CONFLICT_GRACE = 1.0  # s, wall clock
 CONFLICT_EVERY = 0.5  # s, wall clock between graph checks
 # Who may publish /motor_commands: the trial's controller node and this supervisor (the climb).
 COMMANDERS = ("controller", "trial_supervisor")
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node discovery has not named yet
 EXIT_ABORTED = 3
 EXIT_NO_RESULT = 4
 
@@ -127,6 +130,7 @@ class SupervisorNode(Node):
         self._recorder_ready = not self.record
         self._recorder_asked = 0.0
         self._graph_clear_since: float | None = None
+        self._ready_since: float | None = None
         self._next_graph_check = 0.0
         self._waiting_message = "waiting for the graph"
 
@@ -137,6 +141,11 @@ class SupervisorNode(Node):
         self.create_subscription(WheelTracking, topics.WHEEL_TRACKING, self._on("tracking"), q)
         self.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on("status"), q)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, q)
+        # Every supervisor signs its /trial_status (header.frame_id); one signed by another is a second
+        # supervisor, even one that was there only for a moment: transient local, so its history comes too.
+        self.instance = f"trial_supervisor/{os.getpid()}-{secrets.token_hex(4)}"
+        self.other_supervisor = ""
+        self.create_subscription(TrialStatus, topics.TRIAL_STATUS, self._on_trial_status, topics.DATA_QOS)
         self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, topics.DATA_QOS)
         self.pub_terrain = self.create_publisher(TerrainProfile, topics.TERRAIN, topics.LATCHED_QOS)
         self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
@@ -171,6 +180,11 @@ class SupervisorNode(Node):
         for status in msg.status:
             name, level, message, fault = msgconv.diagnostic_from_msg(status)
             self.execute(self.engine.handle(Diagnostic(name, level, message, fault), self.now()))
+
+    def _on_trial_status(self, msg: TrialStatus) -> None:
+        if msg.header.frame_id != self.instance and not self.other_supervisor:
+            self.other_supervisor = msg.header.frame_id or "(unsigned)"
+            self._check_graph(time.monotonic())
 
     def _on_trigger(self, _req: Any, resp: Any) -> Any:
         resp.success, resp.message = self.engine.trigger(self.now())
@@ -238,7 +252,9 @@ class SupervisorNode(Node):
         if self.finished:
             return
         if wall >= self._next_graph_check:
-            self._next_graph_check = wall + CONFLICT_EVERY
+            # before the start, at every tick: a supervisor that sees this one may end its trial at once
+            waiting = self.engine.stage.name == "WAITING"
+            self._next_graph_check = wall + (0.0 if waiting else CONFLICT_EVERY)
             self._check_graph(wall)
         if self.engine.stage.name == "WAITING" and not self.engine.ended:
             self._wait_for_graph(wall)
@@ -287,16 +303,30 @@ class SupervisorNode(Node):
             if not self._recorder_ready:
                 if not self.cli_recorder_status.service_is_ready():
                     self._waiting_message = "waiting for the recorder"
-            elif self._graph_clear_since is None or wall - self._graph_clear_since < CONFLICT_GRACE:
+            elif self._clear_for(wall) < CONFLICT_GRACE:
+                # counted from when the rest of the graph was there: its discovery also finds the others
                 self._waiting_message = "checking that no other trial holds the robot"
             else:
                 self.execute(self.engine.handle(Ready(), self.now()))
                 return
         self.engine.message = self._waiting_message
 
+    def _clear_for(self, wall: float) -> float:
+        """How long the graph has been complete and free of conflicts, in s of wall time."""
+        if self._ready_since is None:
+            self._ready_since = wall
+        if self._graph_clear_since is None:
+            return 0.0
+        return wall - max(self._ready_since, self._graph_clear_since)
+
     def _check_graph(self, wall: float) -> None:
         """A second supervisor, a foreign commander, a second clock: each ends the trial, named."""
+        if self.engine.ended:
+            return
         conflict = self._conflict()
+        if conflict is False:
+            self._graph_clear_since = None
+            return
         if conflict is None:
             if self._graph_clear_since is None:
                 self._graph_clear_since = wall
@@ -308,26 +338,27 @@ class SupervisorNode(Node):
         self.get_logger().error(what)
         self.execute(self.engine.handle(Conflict(what, fault), self.now()))
 
-    def _conflict(self) -> tuple[str, str] | None:
+    def _conflict(self) -> tuple[str, str] | bool | None:
+        """(what, fault) of a conflict; None when the graph is clear; False while it cannot tell yet."""
         statuses = self.get_publishers_info_by_topic(topics.TRIAL_STATUS)
-        if len(statuses) > 1:
+        if len(statuses) > 1 or self.other_supervisor:
             return (
                 "a second trial supervisor is on this ROS domain (another trial holds the robot)",
                 "second_supervisor",
             )
-        for info in self.get_publishers_info_by_topic(topics.MOTOR_COMMANDS):
+        commanders = self.get_publishers_info_by_topic(topics.MOTOR_COMMANDS)
+        if any(i.node_name == UNKNOWN_NODE for i in commanders):
+            return False  # discovery has found the endpoint but not yet its node's name
+        for info in commanders:
             if info.node_name not in COMMANDERS:
-                who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                return f"foreign publisher of {topics.MOTOR_COMMANDS}: node {who}", "foreign_commander"
-        controllers = [
-            i for i in self.get_publishers_info_by_topic(topics.MOTOR_COMMANDS) if i.node_name == "controller"
-        ]
+                return f"foreign publisher of {topics.MOTOR_COMMANDS}: node {_who(info)}", "foreign_commander"
+        controllers = [i for i in commanders if i.node_name == "controller"]
         if len(controllers) > 1:
             return f"{len(controllers)} controller nodes publish {topics.MOTOR_COMMANDS}", "foreign_commander"
         clocks = self.get_publishers_info_by_topic(topics.CLOCK)
         allowed = 1 if self.hardware == "sim" else 0
         if len(clocks) > allowed:
-            who = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in clocks)
+            who = ", ".join(_who(i) for i in clocks)
             return f"{len(clocks)} publishers of {topics.CLOCK} ({who}): the trial clock is ambiguous", "second_clock"
         return None
 
@@ -445,8 +476,9 @@ class SupervisorNode(Node):
             self._call(self.cli_recorder_stop, Trigger.Request(), None, "recorder stop")
 
     def _publish_status(self, t: float) -> None:
-        status = self.engine.status(t)
-        self.pub_status.publish(msgconv.trial_status_to_msg(t, self.trial_id, self.controller, self.case, status))
+        msg = msgconv.trial_status_to_msg(t, self.trial_id, self.controller, self.case, self.engine.status(t))
+        msg.header.frame_id = self.instance
+        self.pub_status.publish(msg)
 
     def _call(self, client: Any, request: Any, then: Callable[[Any], None] | None, what: str) -> None:
         """Call a service; ``then`` gets the response, or None when the service is not there."""
@@ -464,6 +496,10 @@ class SupervisorNode(Node):
                 then(f.result())
 
         future.add_done_callback(done)
+
+
+def _who(info: Any) -> str:
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
 def _why(response: Any) -> str:

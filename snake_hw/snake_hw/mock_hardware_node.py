@@ -32,6 +32,39 @@ CLOCK_HEARTBEAT = 0.1  # s of wall time between repeated /clock messages while t
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def twin_diagnostics(twin: Twin, config: SnakeConfig, values: dict[str, str], warn: str = "") -> DiagnosticArray:
+    """/diagnostics of the twin: its own status (``warn``: why it is WARN) and one per pitch servo.
+
+    The mock node publishes it once a second of twin time; the in-process runner records the same.
+    """
+    values = {"time": f"{twin.time:.3f}", **values, "stalls": str(twin.stalls), "case": twin.case_name}
+    values["seed"] = str(twin.seed)
+    statuses = [
+        DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            name="mock_hardware: twin",
+            message=warn or "running",
+            hardware_id="mujoco",
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+    ]
+    for i, name in enumerate(twin.pitch_names):
+        err = int(twin.hw_error[i])
+        statuses.append(
+            DiagnosticStatus(
+                level=DiagnosticStatus.ERROR if err else DiagnosticStatus.OK,
+                name=f"mock_hardware: {name}",
+                message="hardware error: overload (addr 70 = 0x20)" if err else "ok",
+                hardware_id=f"dynamixel id {config.motors.pitch_ids[i]}",
+                values=[
+                    KeyValue(key="torque_enabled", value=str(bool(twin.torque_on[i])).lower()),
+                    KeyValue(key="operating_mode", value=str(int(twin.mode[i]))),
+                ],
+            )
+        )
+    return DiagnosticArray(header=msgconv.header(twin.time), status=statuses)
+
+
 class MockHardware:
     """Owns the twin and the time loop; the ROS wiring only (all behaviour lives in snake_hw.twin)."""
 
@@ -154,39 +187,13 @@ class MockHardware:
         wall = time.monotonic() - self.wall_start
         rtf = (twin.time - self.sim_start) / wall if wall > 0 else 0.0
         values = {
-            "time": f"{twin.time:.3f}",
             "real_time_factor": f"{rtf:.2f}",
             "lockstep": str(self.lockstep).lower(),
             "lockstep_timeouts": str(self.lockstep_timeouts),
-            "stalls": str(twin.stalls),
             "rejected_commands": str(self.bad_commands),
-            "case": twin.case_name,
-            "seed": str(twin.seed),
         }
-        statuses = [
-            DiagnosticStatus(
-                level=DiagnosticStatus.WARN if self.lockstep_timeouts else DiagnosticStatus.OK,
-                name="mock_hardware: twin",
-                message="lockstep timeouts" if self.lockstep_timeouts else "running",
-                hardware_id="mujoco",
-                values=[KeyValue(key=k, value=v) for k, v in values.items()],
-            )
-        ]
-        for i, name in enumerate(twin.pitch_names):
-            err = int(twin.hw_error[i])
-            statuses.append(
-                DiagnosticStatus(
-                    level=DiagnosticStatus.ERROR if err else DiagnosticStatus.OK,
-                    name=f"mock_hardware: {name}",
-                    message="hardware error: overload (addr 70 = 0x20)" if err else "ok",
-                    hardware_id=f"dynamixel id {self.config.motors.pitch_ids[i]}",
-                    values=[
-                        KeyValue(key="torque_enabled", value=str(bool(twin.torque_on[i])).lower()),
-                        KeyValue(key="operating_mode", value=str(int(twin.mode[i]))),
-                    ],
-                )
-            )
-        self.pub_diag.publish(DiagnosticArray(header=msgconv.header(twin.time), status=statuses))
+        warn = "lockstep timeouts" if self.lockstep_timeouts else ""
+        self.pub_diag.publish(twin_diagnostics(twin, self.config, values, warn))
 
     def controller_present(self) -> bool:
         """A controller node publishes its status (its /clock subscription gets the heartbeat)."""

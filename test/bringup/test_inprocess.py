@@ -35,12 +35,16 @@ def test_a_short_trial_leaves_a_bag_and_a_result(tmp_path: Path, config: SnakeCo
         assert {c.topic: c.msgtype for c in reader.connections} == TOPIC_TYPES
         for conn, _t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
-            stamps.setdefault(conn.topic, []).append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            stamp = msg.clock if conn.topic == "/clock" else msg.header.stamp
+            stamps.setdefault(conn.topic, []).append(stamp.sec + stamp.nanosec * 1e-9)
     for topic, rate in {
         "/motor_states": 31,
         "/contact_forces": 23,
         "/wheel_tracking": 60,
         "/motor_commands": 100,
+        "/controller_status": 100,
+        "/clock": 100,
+        "/diagnostics": 1,
     }.items():
         s = np.array(stamps[topic])
         assert (s.size - 1) / (s[-1] - s[0]) == pytest.approx(rate, rel=0.03), topic

@@ -46,3 +46,33 @@ def test_node_arguments_are_ros_parameters() -> None:
     argv = NodeSpec("snake_bringup", "supervisor_node", {"a": True, "b": 1.5, "c": "x y"}).argv()
     assert argv[0].endswith("supervisor_node") and argv[1] == "--ros-args"
     assert argv[2:] == ["-p", "a:=true", "-p", "b:=1.5", "-p", "c:=x y"]
+
+
+def test_the_fallback_never_replaces_a_real_end_reason(tmp_path: Path) -> None:
+    from snake_bringup.engine import make_result, trial_id
+    from snake_bringup.launcher import TrialLauncher
+
+    config = load_config()
+    plan = TrialPlan("P", "i", out=tmp_path)
+    plan.claim_folder()
+
+    def ended(reason: str, died: str, after_end: bool) -> str:
+        result = make_result(
+            trial_id("P", "i", 0), config, hardware="sim", outcome="aborted", reason=reason, started_at="t"
+        )
+        result.write(plan.trial_dir)
+        launcher = TrialLauncher(plan, config)
+        launcher.died, launcher.died_after_end = died, after_end
+        return launcher._result(0.0).reason
+
+    died = "recorder_node exited with code -11 (see logs/recorder_node.log)"
+    # the supervisor found the fault itself: it stands, whatever dies afterwards
+    assert ended("dynamixel_bus: servo 3 silent", died, after_end=False) == "dynamixel_bus: servo 3 silent"
+    # a node that crashes on its way out, after the result was written, changes nothing
+    assert ended("interrupted (SIGINT)", died, after_end=True) == "interrupted (SIGINT)"
+    # the launcher's own interrupt, sent because a node died, is replaced by what died
+    assert ended("interrupted (SIGINT)", died, after_end=False) == died
+    # no result at all: the launcher's own, naming the supervisor's exit
+    (plan.trial_dir / "result.json").unlink()
+    launcher = TrialLauncher(plan, config)
+    assert "before writing a result" in launcher._result(0.0).reason

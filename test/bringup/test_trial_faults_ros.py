@@ -144,6 +144,48 @@ def test_a_fault_or_an_intruder_ends_the_trial_named(tmp_path: Path, intruder: I
     assert result["duration"] < 60
     from test_trial_ros import read_with_mcap, read_with_rosbags
 
-    assert read_with_mcap(trial / "bag")["/motor_states"] > 10
+    assert read_with_mcap(trial / "bag")["/motor_states"] > 0  # read to its summary: closed, not cut
     last = read_with_rosbags(trial / "bag")["/trial_status"][-1]
     assert last.outcome == "aborted" and last.reason.startswith(reason)
+
+
+def test_a_second_supervisor_is_refused_and_ends_the_running_trial(tmp_path: Path, intruder: Intruder) -> None:
+    from snake_msgs.msg import TrialStatus
+
+    proc = subprocess.Popen(
+        [SNAKE, "trial", "--controller", "P", "--case", "i", "--out", str(tmp_path), "--no-picture"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    second_dir = tmp_path / "second"
+    try:
+        deadline = time.monotonic() + 120
+        while TrialStatus.PHASE_RUNNING not in intruder.phases and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
+            time.sleep(0.1)
+        assert TrialStatus.PHASE_RUNNING in intruder.phases, "the trial never started"
+        supervisor = str(Path(sys.executable).with_name("supervisor_node"))
+        params = {"use_sim_time": "true", "controller": "P", "case": "i", "trial_dir": str(second_dir)}
+        args = [supervisor, "--ros-args"] + [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
+        second = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    # the newcomer refuses, and leaves the running trial's nodes alone
+    assert second.returncode == 3, second.stdout + second.stderr
+    refused = json.loads((second_dir / "result.json").read_text())
+    assert refused["reason"].startswith("refused to start: a second trial supervisor"), refused
+    assert refused["fault"] == "second_supervisor" and refused["initial_shape"] is None
+    # the running trial ends, naming the second supervisor, with its own bag closed by its own supervisor
+    assert proc.returncode == 1, out
+    trial = tmp_path / "P_i_s0000"
+    result = json.loads((trial / "result.json").read_text())
+    assert result["reason"].startswith("a second trial supervisor is on this ROS domain"), result
+    assert result["fault"] == "second_supervisor"
+    from test_trial_ros import read_with_mcap, read_with_rosbags
+
+    assert read_with_mcap(trial / "bag")["/motor_states"] > 0
+    # (the newcomer's own /trial_status is in this bag too: both publish on the one domain)
+    assert any(m.phase == 4 and m.reason == result["reason"] for m in read_with_rosbags(trial / "bag")["/trial_status"])

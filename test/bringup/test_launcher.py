@@ -76,3 +76,24 @@ def test_the_fallback_never_replaces_a_real_end_reason(tmp_path: Path) -> None:
     (plan.trial_dir / "result.json").unlink()
     launcher = TrialLauncher(plan, config)
     assert "before writing a result" in launcher._result(0.0).reason
+
+
+def test_a_result_the_supervisor_could_not_write_is_an_error_not_a_fallback(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import pytest
+
+    from snake_bringup.engine import ResultError
+    from snake_bringup.launcher import EXIT_NO_RESULT, Running, TrialLauncher
+
+    plan = TrialPlan("P", "i", out=tmp_path)
+    plan.claim_folder()
+    launcher = TrialLauncher(plan, load_config())
+    # a supervisor that exits as supervisor_node does when result.json cannot be written
+    process = subprocess.Popen([sys.executable, "-c", f"raise SystemExit({EXIT_NO_RESULT})"])
+    process.wait(timeout=30)
+    launcher.running.append(Running(NodeSpec("snake_bringup", "supervisor_node"), process, tmp_path / "s.log"))
+    with pytest.raises(ResultError, match="could not write"):
+        launcher._result(0.0)
+    assert not (plan.trial_dir / "result.json").exists()  # no made-up result in its place

@@ -168,13 +168,21 @@ def test_a_second_supervisor_is_refused_and_ends_the_running_trial(tmp_path: Pat
         supervisor = str(Path(sys.executable).with_name("supervisor_node"))
         params = {"use_sim_time": "true", "controller": "P", "case": "i", "trial_dir": str(second_dir)}
         args = [supervisor, "--ros-args"] + [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
-        second = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+        second = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            second_out, _ = second.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            second.kill()
+            second_out, _ = second.communicate()
+            proc.send_signal(2)
+            first_out, _ = proc.communicate(timeout=60)
+            pytest.fail(f"the second supervisor did not stop:\n{second_out}\nthe first trial:\n{first_out}")
         out, _ = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
     # the newcomer refuses, and leaves the running trial's nodes alone
-    assert second.returncode == 3, second.stdout + second.stderr
+    assert second.returncode == 3, second_out
     refused = json.loads((second_dir / "result.json").read_text())
     assert refused["reason"].startswith("refused to start: a second trial supervisor"), refused
     assert refused["fault"] == "second_supervisor" and refused["initial_shape"] is None

@@ -1,4 +1,4 @@
-# The Dynamixel bus (S1.1) and the Arduino FSR/IMU board (Section 2.1, S1.4).
+# The Dynamixel bus (S1.1), the Arduino FSR/IMU board (Section 2.1, S1.4) and the robot's ROS network.
 motors:
   port: /dev/ttyUSB0
   baud: 1000000
@@ -32,6 +32,7 @@ motors:
   reopen_period: 500 ms
   housekeeping_period: 1 s
   torque_on_start: true
+  command_timeout: 100 ms  # ~3 bus cycles: past it a joint holds its present angle (docs/safety.md)
 sensors:
   port: /dev/ttyACM0
   baud: 115200
@@ -43,3 +44,7 @@ sensors:
   late_after: 100 ms
   stale_after: 500 ms
   reopen_period: 500 ms
+network:                 # the robot path's ROS graph is private (docs/safety.md, Network)
+  domain_id: 57            # ROS_DOMAIN_ID for --hardware real; never 0, everyone's default
+  discovery: localhost     # localhost | subnet | peers
+  peers: []                # hosts for ROS_STATIC_PEERS when discovery is peers (e.g. the operator's laptop)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from snake_bringup.engine import ABORTED, ResultError, TrialResult, bag_metadata, make_result, trial_id, utc_now
 from snake_core.config import SnakeConfig
+from snake_hw.network import ros_environment
 
 EXIT_NO_RESULT = 4  # the supervisor's exit code when it could not write result.json
 STOP_TIMEOUT = 10.0  # s a node gets to exit after SIGINT before it is killed
@@ -190,6 +191,10 @@ class TrialLauncher:
         handle = log.open("wb")
         env = dict(os.environ)
         env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+        if self.plan.hardware == "real":
+            # the robot path is private: its own domain, discovery on this host or named peers (docs/safety.md)
+            env.update(ros_environment(self.config.network))
+            env.pop("ROS_LOCALHOST_ONLY", None)  # the deprecated switch would override the range
         process = subprocess.Popen(
             spec.argv(),
             stdout=handle,

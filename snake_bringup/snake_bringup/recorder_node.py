@@ -146,6 +146,9 @@ class RecorderNode(Node):
             float(self.get_parameter("diagnostics_period").value), self.publish_diagnostics, clock=steady
         )
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DATA_QOS)
+        # a write fault reaches /diagnostics within 0.1 s, not at the next periodic report
+        self.fault_seen = ""
+        self.fault_timer = self.create_timer(0.1, self.watch_fault, clock=steady)
         self.srv_stop = self.create_service(Trigger, "~/stop", self.on_stop)
         self.srv_status = self.create_service(Trigger, "~/status", self.on_status)
         self.get_logger().info(f"recording to {self.writer.path}")
@@ -221,8 +224,10 @@ class RecorderNode(Node):
             "lost_in_dds": self.lost,
             "queued": c.queued,
             "max_queued": c.max_queued,
-            "complete": self.summary is not None,
+            "complete": self.summary is not None or c.closed_at_fault,
             "error": c.error,
+            "fault": c.fault,
+            "closed_at_fault": c.closed_at_fault,
             "topics": dict(counts),
             "skipped": dict(self.skipped),
         }
@@ -233,7 +238,15 @@ class RecorderNode(Node):
         status.name = "recorder"
         status.hardware_id = report["bag"]
         if report["error"]:
-            status.level, status.message = DiagnosticStatus.ERROR, f"bag write failed: {report['error']}"
+            status.level = DiagnosticStatus.ERROR
+            if report["closed_at_fault"]:
+                status.message = (
+                    f"{report['error']}; bag closed complete with {report['written']} messages up to the fault, "
+                    f"{report['dropped']} dropped after it"
+                )
+            else:
+                status.message = f"bag write failed: {report['error']}"
+            status.values.append(KeyValue(key="fault", value=report["fault"] or "write_error"))
         elif report["dropped"]:
             status.level, status.message = DiagnosticStatus.WARN, f"{report['dropped']} messages dropped"
         else:
@@ -246,6 +259,13 @@ class RecorderNode(Node):
         msg.header.stamp = self.clock.now().to_msg()
         msg.status.append(status)
         self.diag_pub.publish(msg)
+
+    def watch_fault(self) -> None:
+        fault = self.recorder.counts().fault
+        if fault != self.fault_seen:
+            self.fault_seen = fault
+            self.get_logger().error(f"{fault}: {self.recorder.counts().error}")
+            self.publish_diagnostics()
 
     def on_status(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True

@@ -16,8 +16,31 @@ import numpy as np
 from snake_controllers.base import Command, Controller
 from snake_controllers.observation import CONTACT, IMU, MOTORS, Observation, ObservationBuilder
 from snake_core.config import SnakeConfig
+from snake_core.signals import MODE_CURRENT, MODE_POSITION
 
 _SENSOR_NAMES = {MOTORS: "motor states", CONTACT: "contact forces", IMU: "IMU"}
+
+
+def position_hold(last: Command, theta: np.ndarray) -> Command:
+    """What holding repeats: ``last`` with every current-mode joint in position hold at its latest angle.
+
+    Holding never means keeping a current (docs/safety.md): a joint that pushed with a current goal holds
+    its angle instead; position goals stay as they were.
+    """
+    current = last.mode == MODE_CURRENT
+    if not current.any():
+        return last
+    mode = last.mode.copy()
+    goal = last.goal.copy()
+    n = min(len(theta), len(goal))
+    pitch = np.zeros(len(goal), dtype=bool)
+    pitch[:n] = np.isfinite(theta[:n])
+    swap = current & pitch
+    mode[swap] = MODE_POSITION
+    goal[:n][swap[:n]] = theta[:n][swap[:n]]
+    # a current-mode joint with no angle known yet: zero current is the only hold left
+    goal[current & ~pitch] = 0.0
+    return Command(name=last.name, mode=mode, goal=goal)
 
 
 class ControllerState(IntEnum):
@@ -90,7 +113,7 @@ class ControllerLoop:
     def stop(self) -> str:
         was = self.running
         self.running, self.stopped = False, True
-        return "stopped; holding the last goals" if was else "was not running"
+        return "stopped; position hold (current-mode joints at their latest angle)" if was else "was not running"
 
     def _stale(self, obs: Observation) -> str:
         for sensor in sorted(self.controller.sensors):
@@ -112,8 +135,10 @@ class ControllerLoop:
         command = self.last
         if self.fault:
             state, reason = ControllerState.FAULT, self.fault
+            command = self._hold(obs)
         elif self.stopped and self.last is not None:
             state, reason = ControllerState.HOLDING, "stopped by /controller/stop"
+            command = self._hold(obs)
         elif not self.running:
             state = ControllerState.WAITING
             reason = "waiting for motor states" if not self.builder.has_motors else "not started (/controller/start)"
@@ -121,6 +146,7 @@ class ControllerLoop:
             reason = self._stale(obs)
             if reason:
                 state = ControllerState.HOLDING
+                command = self._hold(obs)
                 self._offset += dt
             else:
                 state, reason, command, values = self._update(t - self._offset, obs)
@@ -137,6 +163,13 @@ class ControllerLoop:
             imu_age=_age(obs, IMU),
             values=values,
         )
+
+    def _hold(self, obs: Observation) -> Command | None:
+        """The last command made a hold: current-mode joints go to position hold at their latest angle."""
+        if self.last is None:
+            return None
+        self.last = position_hold(self.last, np.asarray(obs.theta, dtype=float))
+        return self.last
 
     def _update(self, t_ctrl: float, obs: Observation) -> tuple[ControllerState, str, Command | None, dict[str, float]]:
         start = time.perf_counter()

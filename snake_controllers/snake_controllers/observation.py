@@ -114,15 +114,22 @@ class ObservationBuilder:
         return bool(np.all(np.isfinite(self._theta)))
 
     def add_motors(self, r: MotorReadings) -> None:
-        """Take the pitch joints' angles and currents; a servo marked invalid keeps its previous values."""
+        """Take the pitch joints' angles and currents; a servo marked invalid keeps its previous values.
+
+        The motor stamp moves only when every pitch joint read valid: frozen angles of a silent servo are
+        stale data, and the node holds once they are older than ``stale_after`` (docs/safety.md).
+        """
         lookup = {n: i for i, n in enumerate(r.name)}
+        complete = True
         for j, name in enumerate(self._names):
             i = lookup.get(name)
             if i is None or not bool(r.valid[i]):
+                complete = False
                 continue
             self._theta[j] = float(r.position[i])
             self._current[j] = float(r.current[i])
-        self.motor_stamp = max(self.motor_stamp, r.stamp)
+        if complete:
+            self.motor_stamp = max(self.motor_stamp, r.stamp)
 
     def add_contact(self, c: ContactReadings) -> None:
         n = min(N_WHEELS, c.force.size)

@@ -1,10 +1,11 @@
-"""The Dynamixel bus node: /motor_states out, /motor_commands in, /diagnostics, torque/reboot/mode services."""
+"""The Dynamixel bus node (lifecycle): /motor_states out, /motor_commands in, /diagnostics, torque/reboot/mode services."""
 
 from __future__ import annotations
 
 import itertools
 import math
 import statistics
+import sys
 import threading
 import time
 import traceback
@@ -14,22 +15,31 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import rclpy.duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import Executor, MultiThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.utilities import ok
 
 from snake_core.config import ConfigError, load_config
 from snake_core.signals import JointCommand
+from snake_hw.command_guard import CommandGuard, qualified
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.dynamixel.client import BusError, DynamixelBus, wire_bytes_per_cycle
+from snake_hw.dynamixel.client import FAULT_PORT_BUSY, FAULT_PORT_LOST, BusError, DynamixelBus, wire_bytes_per_cycle
+from snake_hw.node_params import ParamError, check_period, check_rate, check_timeout, declare_number, string_list
 from snake_msgs.msg import MotorCommand, MotorStates
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 from snake_ros import topics
 from snake_ros.msgconv import command_from_msg, header, motor_states_to_msg
+from snake_ros.node import EXIT_OK, EXIT_USAGE, Stop
 from snake_ros.node import run as run_node
 
 LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+COMPONENT = "dynamixel_bus"
+GRAPH_PERIOD = 0.2  # s between checks of who publishes /motor_commands
+CONFIGURE_TIMEOUT = 15.0  # s: pinging and configuring 20 servos, with retries
 
 
 class _Job:
@@ -42,19 +52,28 @@ class _Job:
         self.error: Exception | None = None
 
 
-class BusNode(Node):
-    """Runs the bus in its own thread, paced by a timer on the node clock (so use_sim_time works)."""
+class BusNode(LifecycleNode):
+    """Runs the bus in its own thread, paced by a timer on the node clock (so use_sim_time works).
+
+    Lifecycle (docs/safety.md): configure opens the port (exclusively) and pings every servo, torque
+    off; activate enables torque from goals = present angles and starts streaming; deactivate and
+    error leave the safe state (position hold at the present angle, or torque off), watchdog armed.
+    """
 
     def __init__(self) -> None:
         super().__init__("dynamixel_bus")
         config_dir = self.declare_parameter("config_dir", "").value
         port = self.declare_parameter("port", "").value
-        rate = float(self.declare_parameter("rate", 0.0).value)
-        self.diag_period = float(self.declare_parameter("diagnostics_period", 1.0).value)
+        rate = check_rate("rate", declare_number(self, "rate", 0.0))
+        self.diag_period = check_period("diagnostics_period", declare_number(self, "diagnostics_period", 1.0))
+        timeout = check_timeout("command_timeout", declare_number(self, "command_timeout", 0.0))
+        commanders = string_list("commanders", self.declare_parameter("commanders", list(topics.COMMANDERS)).value)
+        self.autostart = bool(self.declare_parameter("autostart", True).value)
         cfg = load_config(Path(config_dir) if config_dir else None)
         self.cfg = cfg.motors
         self.bus = DynamixelBus(cfg.motors, cfg.robot, port=port or None, log=self.get_logger().info)
         self.rate = self._allowed_rate(rate or cfg.motors.rate)
+        self.guard = CommandGuard(timeout or cfg.motors.command_timeout, commanders)
         self.state_pub = self.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
         self.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self._on_command, topics.SUB_QOS)
@@ -67,14 +86,23 @@ class BusNode(Node):
         self.jobs: deque[_Job] = deque()
         self.tick = threading.Event()
         self.stop = threading.Event()
+        self.active = threading.Event()
+        self.lifecycle = "unconfigured"
+        self.fatal = ""  # a configure failure that retrying cannot fix (the port is another node's)
         self.overruns = 0
         self.cycle_starts: deque[float] = deque(maxlen=200)
-        self.bus_problem = "not opened yet"
+        self.bus_problem = ""
+        self.bus_fault = ""
         self.command_problem = ""
         self.last_levels: dict[str, tuple[int, str]] = {}
+        self.last_verdict = ""
+        self.hold_now = False
         self.next_reopen = 0.0
+        self.publisher_count = -1
         self.create_timer(1.0 / self.rate, self._on_timer)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.diag_period, self.publish_diagnostics)
+        self.create_timer(GRAPH_PERIOD, self._check_commanders, clock=steady)
         self.worker = threading.Thread(target=self._run, name="dynamixel-bus", daemon=True)
         self.worker.start()
 
@@ -88,6 +116,79 @@ class BusNode(Node):
             return ceiling
         return wanted
 
+    # ------------------------------------------------------------------ lifecycle
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._submit(lambda: self.bus.open(enable_torque=False), timeout=CONFIGURE_TIMEOUT)
+        except BusError as exc:
+            self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
+            if exc.fault == FAULT_PORT_BUSY:
+                self.fatal = str(exc)
+            return TransitionCallbackReturn.FAILURE
+        self.bus_problem = self.bus_fault = ""
+        self.lifecycle = "inactive"
+        self.get_logger().info(f"configured: {len(self.bus.servos)} servos on {self.bus.port_name}, torque off")
+        self.publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._submit(self.bus.activate)
+        except BusError as exc:
+            self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
+            return TransitionCallbackReturn.FAILURE
+        with self.lock:
+            self.guard.reset()
+            self.pending.clear()
+        self.active.set()
+        self.lifecycle = "active"
+        self.get_logger().info("active: torque on from the present angles, streaming /motor_states")
+        self.publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._go_safe("deactivated")
+        self.lifecycle = "inactive"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._submit_quietly(self.bus.close)
+        self.lifecycle = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active.clear()
+        self._submit_quietly(self.bus.close)
+        self.lifecycle = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._go_safe("error")
+        self._submit_quietly(self.bus.close)
+        self.lifecycle = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _go_safe(self, why: str) -> None:
+        """Stop cycling and leave the safe state: shutdown_torque 'hold' (present angle) or 'off'."""
+        self.active.clear()
+        with self.lock:
+            self.guard.reset()
+            self.pending.clear()
+        if self.cfg.shutdown_torque == "off":
+            self._submit_quietly(lambda: self.bus.set_torque([], False))
+        else:
+            self._submit_quietly(self.bus.hold)
+        self.get_logger().info(f"{why}: servos in the safe state ({self.cfg.shutdown_torque}), watchdog armed")
+
+    def _submit_quietly(self, fn: Callable[[], Any]) -> None:
+        if not self.bus.is_open:
+            return
+        try:
+            self._submit(fn)
+        except BusError as exc:
+            self.get_logger().error(f"safe state not fully applied: {exc}")
+
     # ------------------------------------------------------------------ executor side
 
     def _on_timer(self) -> None:
@@ -95,7 +196,31 @@ class BusNode(Node):
             self.overruns += 1  # the bus thread did not finish the last cycle within a period
         self.tick.set()
 
+    def _check_commanders(self) -> None:
+        """Who publishes /motor_commands: only the trial's commanders, one node each (contract 4)."""
+        count = self.count_publishers(topics.MOTOR_COMMANDS)
+        if count == self.publisher_count:
+            return
+        self.publisher_count = count
+        names = [
+            qualified(i.node_name, i.node_namespace) for i in self.get_publishers_info_by_topic(topics.MOTOR_COMMANDS)
+        ]
+        with self.lock:
+            was = self.guard.foreign
+            problem = self.guard.check_publishers(names)
+            if problem and not was:
+                self.hold_now = True
+            if self.guard.unknown:
+                self.publisher_count = -1  # a name still unknown: judge again at the next check
+        if problem != was:
+            (self.get_logger().error if problem else self.get_logger().info)(problem or "commanders back to normal")
+            self.publish_diagnostics()
+
     def _on_command(self, msg: MotorCommand) -> None:
+        if self.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
+            self._check_commanders()  # a new publisher: judge it before taking its command
+        if not self.active.is_set():
+            return  # inactive: the servos hold; commands mean nothing until activate
         cmd = command_from_msg(msg)
         try:
             self.bus.check_command(cmd)
@@ -105,6 +230,8 @@ class BusNode(Node):
             self.get_logger().error(f"{exc}; the servos keep their previous goals")
             return
         with self.lock:
+            if not self.guard.accept(cmd, self.now()):
+                return
             for name, mode, goal in zip(cmd.name, cmd.mode, cmd.goal, strict=True):
                 self.pending[name] = (int(mode), float(goal))
 
@@ -155,32 +282,45 @@ class BusNode(Node):
                 continue
             self.tick.clear()
             try:
-                self._step()
+                self._run_jobs()
+                if self.active.is_set():
+                    self._step()
             except Exception as exc:  # the bus thread must outlive any surprise, and say what it was
                 if not self.context.ok():
                     break  # Ctrl-C shut rclpy down mid-cycle: main() applies the shutdown torque policy
                 # an unexpected error is a bug: keep where it happened in the log, not just its name
                 self.get_logger().error(traceback.format_exc(limit=6))
-                self._lost(f"bus thread error {type(exc).__name__}: {exc}")
+                self._lost(f"bus thread error {type(exc).__name__}: {exc}", FAULT_PORT_LOST)
                 self.bus._drop_port()
 
     def _step(self) -> None:
         if not self.bus.is_open:
             self._try_open()
             return
-        self._run_jobs()
-        if not self.bus.is_open:
-            return
+        self._guard_step()
         self._apply_pending()
         self.cycle_starts.append(time.monotonic())
         try:
             readings = self.bus.cycle(self.now)
-            self.bus_problem = ""
+            self.bus_problem = self.bus_fault = ""
         except BusError as exc:
-            self._lost(str(exc))
+            self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
             return
         self.state_pub.publish(motor_states_to_msg(readings))
         self._publish_on_change()
+
+    def _guard_step(self) -> None:
+        """Joints whose goal outlived the command timeout (or all, for a foreign commander) go to hold."""
+        with self.lock:
+            due = self.guard.hold_all() if self.hold_now else self.guard.due(self.now())
+            self.hold_now = False
+            for name in due:
+                self.pending.pop(name, None)
+        if due:
+            try:
+                self.bus.hold(due)
+            except BusError as exc:
+                self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
 
     def _try_open(self) -> None:
         now = time.monotonic()
@@ -188,23 +328,20 @@ class BusNode(Node):
             return
         self.next_reopen = now + self.cfg.reopen_period
         try:
-            if self.bus.stats.cycles or self.bus.stats.reopens:
-                self.bus.reopen()
-            else:
-                self.bus.open()
-            self.bus_problem = ""
-            self.get_logger().info(f"bus up on {self.bus.port_name}: {len(self.bus.servos)} servos")
+            self.bus.reopen()
+            self.bus_problem = self.bus_fault = ""
+            self.get_logger().info(f"bus up again on {self.bus.port_name}: {len(self.bus.servos)} servos")
             self.publish_diagnostics()
         except BusError as exc:
             if exc.args[0] != self.bus_problem:
                 self.get_logger().error(str(exc))
-            self.bus_problem = str(exc)
+            self.bus_problem, self.bus_fault = str(exc), exc.fault or FAULT_PORT_LOST
             self.publish_diagnostics()
             # consumers see that nothing is valid rather than silence
             self.state_pub.publish(motor_states_to_msg(self.bus.readings(self.now())))
 
-    def _lost(self, why: str) -> None:
-        self.bus_problem = why
+    def _lost(self, why: str, fault: str) -> None:
+        self.bus_problem, self.bus_fault = why, fault
         self.get_logger().error(why)
         self.next_reopen = time.monotonic() + self.cfg.reopen_period
         self.publish_diagnostics()
@@ -219,8 +356,12 @@ class BusNode(Node):
                 job.result = job.fn()
             except BusError as exc:
                 job.error = exc
-                if not self.bus.is_open:
-                    self._lost(str(exc))
+                if not self.bus.is_open and self.active.is_set():
+                    self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
+            except Exception as exc:  # a bug, or a reply the SDK choked on: the caller hears of it, named
+                self.get_logger().error(traceback.format_exc(limit=6))
+                job.error = BusError(f"bus request failed: {type(exc).__name__}: {exc}", FAULT_PORT_LOST)
+                self.bus._drop_port()
             finally:
                 job.done.set()
 
@@ -243,12 +384,26 @@ class BusNode(Node):
             self.command_problem = str(exc)
             self.get_logger().error(str(exc))
             if not self.bus.is_open:
-                self._lost(str(exc))
+                self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
 
     # ------------------------------------------------------------------ diagnostics
 
+    def fault(self) -> tuple[str, str]:
+        """The fault that must end a trial now (code, message), or ('', '')."""
+        if self.bus_problem:
+            return self.bus_fault or FAULT_PORT_LOST, self.bus_problem
+        if not self.active.is_set():
+            return "", ""
+        faults = self.bus.faults()
+        if faults:
+            return faults[0]
+        with self.lock:
+            verdict = self.guard.verdict()
+        return verdict.fault, verdict.message
+
     def _statuses(self) -> list[DiagnosticStatus]:
-        out = []
+        code, problem = self.fault()
+        out = [self._loop_status(code, problem)]
         for s, servo_level, servo_message in self.bus.problems():
             values = {
                 "id": s.id,
@@ -262,26 +417,43 @@ class BusNode(Node):
                 "torque_enabled": s.torque,
                 "missed_cycles": s.misses,
             }
-            level, message = (
-                (2, f"bus down: {self.bus_problem}") if not self.bus.is_open else (servo_level, servo_message)
-            )
+            if self.bus_problem:
+                level, message = 2, f"bus down: {self.bus_problem}"
+            elif not self.active.is_set():
+                level, message = 0, self.lifecycle
+            else:
+                level, message = servo_level, servo_message
+            if level == 2:
+                values["fault"] = self._servo_fault(s.id, s.hardware_error, code)
             out.append(
                 DiagnosticStatus(
                     level=LEVELS[level],
-                    name=f"dynamixel_bus: {s.name}",
+                    name=f"{COMPONENT}: {s.name}",
                     message=message,
                     hardware_id=f"dynamixel id {s.id}",
                     values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
                 )
             )
+        return out
+
+    @staticmethod
+    def _servo_fault(sid: int, hardware_error: int, bus_fault: str) -> str:
+        if hardware_error & 0x20:
+            return f"overload:{sid}"
+        if hardware_error:
+            return f"hardware_error:{sid}"
+        return bus_fault if bus_fault and not bus_fault.startswith("overload") else f"servo_silent:{sid}"
+
+    def _loop_status(self, code: str, problem: str) -> DiagnosticStatus:
         starts = list(self.cycle_starts)
         periods = [b - a for a, b in itertools.pairwise(starts)][-100:]
         rate = 1.0 / statistics.fmean(periods) if periods else 0.0
         jitter = statistics.pstdev(periods) if len(periods) > 1 else math.nan
         st = self.bus.stats
-        loop = {
+        loop: dict[str, object] = {
             "port": self.bus.port_name,
             "open": self.bus.is_open,
+            "lifecycle": self.lifecycle,
             "rate_hz": f"{rate:.2f}",
             "target_rate_hz": f"{self.rate:.2f}",
             "jitter_ms": f"{jitter * 1000.0:.3f}",
@@ -294,26 +466,35 @@ class BusNode(Node):
             "transactions_last_cycle": st.last_cycle_transactions,
             "bytes_last_cycle": st.last_cycle_bytes,
             "reopens": st.reopens,
+            "watchdog_rearms": st.watchdog_rearms,
+            "last_silence_s": f"{st.last_gap:.3f}",
             "rejected_commands": st.rejected_commands,
             "last_rejected_command": self.command_problem,
+            "command_timeout_s": f"{self.guard.timeout:.3f}",
             "latency_timer": self.bus.latency_note,
         }
-        level = 2 if self.bus_problem else (1 if self.command_problem else 0)
-        message = self.bus_problem or (
-            f"last command rejected: {self.command_problem}" if self.command_problem else "ok"
+        with self.lock:
+            loop["command_timeouts"] = self.guard.timeouts
+            loop["refused_commands"] = self.guard.refused
+            loop["held_joints"] = ",".join(sorted(self.guard.held))
+        if code:
+            level, message = 2, problem
+            loop["fault"] = code
+        elif self.command_problem:
+            level, message = 1, f"last command rejected: {self.command_problem}"
+        else:
+            level, message = 0, "ok" if self.active.is_set() else self.lifecycle
+        return DiagnosticStatus(
+            level=LEVELS[level],
+            name=f"{COMPONENT}: loop",
+            message=message,
+            hardware_id=self.bus.port_name,
+            values=[KeyValue(key=k, value=str(v)) for k, v in loop.items()],
         )
-        out.append(
-            DiagnosticStatus(
-                level=LEVELS[level],
-                name="dynamixel_bus: loop",
-                message=message,
-                hardware_id=self.bus.port_name,
-                values=[KeyValue(key=k, value=str(v)) for k, v in loop.items()],
-            )
-        )
-        return out
 
     def publish_diagnostics(self) -> None:
+        if not self.context.ok():
+            return
         statuses = self._statuses()
         self.last_levels = {
             s.name: (int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level), s.message)
@@ -324,17 +505,54 @@ class BusNode(Node):
     def _publish_on_change(self) -> None:
         # a fault must reach /diagnostics within the cycle that saw it, not at the next 1 Hz report
         changed = any(
-            self.last_levels.get(f"dynamixel_bus: {s.name}", (None, None))[0] != level
+            self.last_levels.get(f"{COMPONENT}: {s.name}", (None, None))[0] != level
             for s, level, _msg in self.bus.problems()
         )
+        with self.lock:
+            verdict = self.guard.verdict().fault
+        if verdict != self.last_verdict:
+            self.last_verdict = verdict
+            changed = True
         if changed:
             self.publish_diagnostics()
 
+    def start_up(self) -> None:
+        """autostart: configure then activate, as a lifecycle manager would; a failed configure is retried."""
+        if self.lifecycle != "unconfigured" or self.fatal:
+            return
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()
+
+    def say_last_words(self, executor: Any, wait: float = 3.0) -> None:
+        """Before exiting on a fatal fault: let /diagnostics subscribers match, then tell them (ERROR, fault)."""
+        deadline = time.monotonic() + wait
+        while ok() and time.monotonic() < deadline and self.diag_pub.get_subscription_count() == 0:
+            executor.spin_once(timeout_sec=0.05)
+        end = time.monotonic() + 0.5
+        while ok() and time.monotonic() < end:
+            self.publish_diagnostics()
+            executor.spin_once(timeout_sec=0.1)
+        self.diag_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+
     def shutdown(self) -> None:
+        self.active.clear()
         self.stop.set()
         self.tick.set()
         self.worker.join(timeout=2.0)
         self.bus.close()
+
+
+def _spin(node: BusNode, executor: Executor, stop: Stop) -> int:
+    if node.autostart:
+        node.start_up()
+        node.create_timer(node.cfg.reopen_period, node.start_up, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    while ok() and not stop.requested and not node.fatal:
+        executor.spin_once(timeout_sec=0.1)
+    if node.fatal:
+        print(f"dynamixel_bus_node: {node.fatal}", file=sys.stderr)
+        node.say_last_words(executor)
+        return EXIT_USAGE
+    return EXIT_OK
 
 
 def _close(node: BusNode) -> None:
@@ -346,8 +564,9 @@ def main(args: list[str] | None = None) -> int:
         "dynamixel_bus_node",
         BusNode,
         args=args,
+        spin=_spin,
         close=_close,
-        user_errors=(ConfigError,),
+        user_errors=(ConfigError, ParamError),
         executor=lambda: MultiThreadedExecutor(num_threads=3),
     )
 

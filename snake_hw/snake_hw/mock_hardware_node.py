@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import Executor
@@ -18,6 +19,8 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from snake_core.config import ConfigError, SnakeConfig, load_config
+from snake_core.signals import MODE_POSITION, JointCommand
+from snake_hw.command_guard import CommandGuard, qualified
 from snake_hw.twin import Twin, TwinError
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
@@ -30,20 +33,37 @@ SRV_SETTLE = "/twin/settle"
 STAMP_SLACK = 1e-6
 CLOCK_HEARTBEAT = 0.1  # s of wall time between repeated /clock messages while the twin waits
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+GRAPH_PERIOD = 0.2  # s of wall time between checks of who publishes /motor_commands
 
 
-def twin_diagnostics(twin: Twin, config: SnakeConfig, values: dict[str, str], warn: str = "") -> DiagnosticArray:
+def twin_diagnostics(
+    twin: Twin,
+    config: SnakeConfig,
+    values: dict[str, str],
+    warn: str = "",
+    guard: tuple[str, str, bool] | None = None,
+) -> DiagnosticArray:
     """/diagnostics of the twin: its own status (``warn``: why it is WARN) and one per pitch servo.
 
-    The mock node publishes it once a second of twin time; the in-process runner records the same.
+    ``guard`` is the command guard's (code, message, is ERROR); an overload (addr 70) is ERROR with its
+    code (docs/safety.md). The mock node publishes it once a second of twin time and on a change; the
+    in-process runner records the same.
     """
     values = {"time": f"{twin.time:.3f}", **values, "stalls": str(twin.stalls), "case": twin.case_name}
     values["seed"] = str(twin.seed)
+    overloaded = [str(config.motors.pitch_ids[i]) for i in range(len(twin.pitch_names)) if int(twin.hw_error[i])]
+    level, message = (DiagnosticStatus.WARN, warn) if warn else (DiagnosticStatus.OK, "running")
+    if overloaded:
+        values["fault"] = "overload:" + ",".join(overloaded)
+        level, message = DiagnosticStatus.ERROR, f"overload (addr 70) in servo ID {', '.join(overloaded)}"
+    elif guard is not None:
+        values["fault"] = guard[0]
+        level, message = (DiagnosticStatus.ERROR if guard[2] else DiagnosticStatus.WARN), guard[1]
     statuses = [
         DiagnosticStatus(
-            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            level=level,
             name="mock_hardware: twin",
-            message=warn or "running",
+            message=message,
             hardware_id="mujoco",
             values=[KeyValue(key=k, value=v) for k, v in values.items()],
         )
@@ -59,6 +79,7 @@ def twin_diagnostics(twin: Twin, config: SnakeConfig, values: dict[str, str], wa
                 values=[
                     KeyValue(key="torque_enabled", value=str(bool(twin.torque_on[i])).lower()),
                     KeyValue(key="operating_mode", value=str(int(twin.mode[i]))),
+                    *([KeyValue(key="fault", value=f"overload:{config.motors.pitch_ids[i]}")] if err else []),
                 ],
             )
         )
@@ -68,7 +89,16 @@ def twin_diagnostics(twin: Twin, config: SnakeConfig, values: dict[str, str], wa
 class MockHardware:
     """Owns the twin and the time loop; the ROS wiring only (all behaviour lives in snake_hw.twin)."""
 
-    def __init__(self, node: Node, config: SnakeConfig, twin: Twin, *, lockstep: bool, rtf: float) -> None:
+    def __init__(
+        self,
+        node: Node,
+        config: SnakeConfig,
+        twin: Twin,
+        *,
+        lockstep: bool,
+        rtf: float,
+        commanders: tuple[str, ...] = topics.COMMANDERS,
+    ) -> None:
         self.node = node
         self.config = config
         self.twin = twin
@@ -84,6 +114,11 @@ class MockHardware:
         self.next_diagnostics = 0.0
         self.wall_start = time.monotonic()
         self.sim_start = twin.time
+        # contract 4: the same guard as the bus node, on the twin's clock
+        self.guard = CommandGuard(config.motors.command_timeout, commanders)
+        self.publisher_count = -1
+        self.next_graph_check = 0.0
+        self.last_verdict = ""
         n = node
         self.pub_motor = n.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.pub_contact = n.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
@@ -102,9 +137,48 @@ class MockHardware:
 
     # ----- callbacks ---------------------------------------------------------------------------------
 
+    def check_commanders(self, force: bool = False) -> None:
+        """Only the trial's commanders may publish /motor_commands, one node each (as on the bus node)."""
+        count = self.node.count_publishers(topics.MOTOR_COMMANDS)
+        if count == self.publisher_count and not force:
+            return
+        self.publisher_count = count
+        infos = self.node.get_publishers_info_by_topic(topics.MOTOR_COMMANDS)
+        was = self.guard.foreign
+        problem = self.guard.check_publishers([qualified(i.node_name, i.node_namespace) for i in infos])
+        if self.guard.unknown:
+            self.publisher_count = -1  # a name still unknown: judge again at the next check
+        if problem and not was:
+            self.hold(self.guard.hold_all())
+        if problem != was:
+            (self.node.get_logger().error if problem else self.node.get_logger().info)(problem or "commanders ok")
+            self.publish_diagnostics()
+
+    def hold(self, names: list[str]) -> None:
+        """Position hold at the present angle (current-mode joints too); the active wheel stops."""
+        joints = [n for n in names if n in self.twin.pitch_names]
+        if joints:
+            self.twin.set_mode(tuple(joints), MODE_POSITION)
+        if "active_wheel" in names:
+            stop = JointCommand(self.twin.time, ("active_wheel",), np.array([1], np.uint8), np.zeros(1))
+            self.twin.write(stop)
+
+    def guard_step(self) -> None:
+        due = self.guard.due(self.twin.time)
+        if due:
+            self.hold(due)
+        verdict = self.guard.verdict().fault
+        if verdict != self.last_verdict:
+            self.last_verdict = verdict
+            self.publish_diagnostics()
+
     def on_command(self, msg: MotorCommand) -> None:
+        if self.node.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
+            self.check_commanders()
         try:
-            self.twin.write(msgconv.command_from_msg(msg))
+            cmd = msgconv.command_from_msg(msg)
+            if self.guard.accept(cmd, self.twin.time):
+                self.twin.write(cmd)
         except (ValueError, TwinError) as exc:
             # Like the bus node: refuse the whole command, keep the last goals, say what was wrong.
             self.bad_commands += 1
@@ -178,6 +252,10 @@ class MockHardware:
             self.pub_pitch.publish(msgconv.link_pitches_to_msg(p))
         for w in r.tracks:
             self.pub_track.publish(msgconv.tracking_to_msg(w))
+        self.guard_step()
+        if time.monotonic() >= self.next_graph_check:
+            self.next_graph_check = time.monotonic() + GRAPH_PERIOD
+            self.check_commanders()
         if self.twin.time >= self.next_diagnostics:
             self.next_diagnostics = self.twin.time + 1.0
             self.publish_diagnostics()
@@ -193,7 +271,11 @@ class MockHardware:
             "rejected_commands": str(self.bad_commands),
         }
         warn = "lockstep timeouts" if self.lockstep_timeouts else ""
-        self.pub_diag.publish(twin_diagnostics(twin, self.config, values, warn))
+        verdict = self.guard.verdict(twin.time)
+        values["command_timeouts"] = str(self.guard.timeouts)
+        values["refused_commands"] = str(self.guard.refused)
+        guard = (verdict.fault, verdict.message, verdict.error) if verdict.fault else None
+        self.pub_diag.publish(twin_diagnostics(twin, self.config, values, warn, guard))
 
     def controller_present(self) -> bool:
         """A controller node publishes its status (its /clock subscription gets the heartbeat)."""
@@ -263,6 +345,7 @@ def _build(hw: list[MockHardware]) -> Node:
     # trackway: laid over the bump (the settled start pose); behind_bump: to climb it first (S2.2)
     placement = str(node.declare_parameter("placement", "trackway").value)
     node.declare_parameter("duration", 0.0)
+    commanders = tuple(str(c) for c in node.declare_parameter("commanders", list(topics.COMMANDERS)).value)
     try:
         config = load_config(Path(config_dir) if config_dir else None)
     except ConfigError as exc:
@@ -286,7 +369,7 @@ def _build(hw: list[MockHardware]) -> Node:
             f"case {case}: settled and torque on at t = {twin.time:.2f} s; initial shape (rad) "
             + json.dumps([round(float(v), 4) for v in shape])
         )
-    mock = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf)
+    mock = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf, commanders=commanders)
     mock.started = auto_start or climbing
     hw.append(mock)
     return node

@@ -7,6 +7,7 @@ trial ends by a rule, and the servos are left in the configured safe state.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -39,6 +40,8 @@ def robot(tmp_path: Path) -> Iterator[tuple[Path, DynamixelChain, ArduinoBoard]]
     shutil.copytree(REPO_CONFIG, config_dir)
     hardware = config_dir / "hardware.yaml"
     text = hardware.read_text().replace("/dev/ttyUSB0", str(chain.path)).replace("/dev/ttyACM0", str(board.path))
+    # the robot path runs on the config's own domain: this test run's, so parallel runs never meet
+    text = text.replace("domain_id: 57", f"domain_id: {os.environ['ROS_DOMAIN_ID']}")
     hardware.write_text(text)
     with chain, board:
         yield config_dir, chain, board

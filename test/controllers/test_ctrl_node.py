@@ -46,6 +46,7 @@ class Rig:
         self.stop_client = self.io.create_client(Trigger, "/controller/stop")
         self.force = np.zeros(10)
         self.publish_contact = True
+        self.motors_valid = True
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -63,7 +64,7 @@ class Rig:
         t = self.now()
         names = tuple(f"pitch_{j}" for j in range(1, 11)) + tuple(f"yaw_{j}" for j in range(1, 10))
         readings = MotorReadings.empty(names, tuple(range(1, 20)), stamp=t)
-        readings.valid[:] = True
+        readings.valid[:] = self.motors_valid
         readings.position[:10] = THETA
         readings.current[:10] = 0.1
         self.motor_pub.publish(msgconv.motor_states_to_msg(readings))
@@ -179,6 +180,39 @@ def test_node_stop_holds_and_bad_controller_faults(rig: Any) -> None:
     r.run_until(lambda: len(r.commands) >= n + 3)
     goals = dict(zip(r.commands[-1].name, r.commands[-1].goal, strict=True))
     assert goals["pitch_3"] == pytest.approx(THETA[2])  # held at the angles it started from
+
+
+def test_node_holds_on_invalid_readings_in_position_mode(rig: Any) -> None:
+    """Issue 10 item 3: readings marked invalid are stale; holding is position hold, never a held current."""
+    from snake_msgs.msg import ControllerStatus
+
+    r = rig(controller="P+HC-tau", autostart=True)
+    r.run_until(lambda: sum(s.state == ControllerStatus.STATE_RUNNING for s in r.statuses) >= 10)
+    r.motors_valid = False  # every servo silent: the bus still publishes, all invalid
+    r.run_until(lambda: r.statuses[-1].state == ControllerStatus.STATE_HOLDING)
+    held = r.statuses[-1]
+    assert "motor states" in held.reason and "old" in held.reason, held.reason
+    n = len(r.commands)
+    r.run_until(lambda: len(r.commands) >= n + 3)
+    last = r.commands[-1]
+    assert all(int(m) == 3 for m in last.mode), list(last.mode)  # no joint keeps a current goal
+    goals = dict(zip(last.name, last.goal, strict=True))
+    assert all(abs(goals[f"pitch_{j}"]) <= 3.2 for j in range(1, 11))
+    r.motors_valid = True
+    r.run_until(lambda: r.statuses[-1].state == ControllerStatus.STATE_RUNNING)
+
+
+def test_position_hold_turns_current_goals_into_angles() -> None:
+    from snake_controllers.base import Command
+    from snake_controllers.loop import position_hold
+
+    last = Command(
+        name=("pitch_1", "pitch_2", "yaw_1"), mode=np.array([0, 3, 3], np.uint8), goal=np.array([0.5, 0.1, 0])
+    )
+    held = position_hold(last, np.array([0.3, 0.2]))
+    assert held.mode.tolist() == [3, 3, 3] and held.goal.tolist() == [0.3, 0.1, 0.0]
+    unknown = position_hold(last, np.array([math.nan, 0.2]))
+    assert unknown.mode.tolist() == [0, 3, 3] and unknown.goal[0] == 0.0  # no angle yet: zero current
 
 
 def _boom(*_: Any) -> Any:

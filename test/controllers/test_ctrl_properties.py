@@ -106,5 +106,6 @@ def test_builder_maps_joints_by_name_and_keeps_stamps_per_sensor() -> None:
     b.add_contact(ContactReadings(0.95, 9, 0.95, g, g, g, g, g, g > 0))
     assert b.observation(1.0).force.tolist() == [0.5] * 10  # a NaN later keeps the last good reading
     assert b.observation(1.0).contact_stamp == 0.96  # an out-of-order message does not roll time back
-    assert (obs.age("motors"), obs.age("contact"), obs.age("imu")) == pytest.approx((0.07, 0.05, 0.03))
+    # the 0.93 reading had invalid servos: stale data, so the motor age counts from the last complete one (0.9)
+    assert (obs.age("motors"), obs.age("contact"), obs.age("imu")) == pytest.approx((0.10, 0.05, 0.03))
     assert obs.link_pitch == pytest.approx(link_pitches_from_imu(2.5, obs.theta, math.radians(15.0)))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 from pathlib import Path
 
@@ -30,8 +31,40 @@ def chain(tmp_path: Path):
 
 
 def _bus(start_node, chain, config_copy, **extra: str):
-    params = {"port": str(chain.path), "config_dir": str(config_copy), "diagnostics_period": "0.5", **extra}
+    params = {
+        "port": str(chain.path),
+        "config_dir": str(config_copy),
+        "diagnostics_period": "0.5",
+        # the test listener is this bus's commander (contract 4: only named nodes may command)
+        "commanders": "[/hw_test_listener]",
+        **extra,
+    }
     return start_node("dynamixel_bus_node", params)
+
+
+class Commander:
+    """Re-publishes the last command every 20 ms, as a live controller does, so goals do not time out."""
+
+    def __init__(self, listener) -> None:
+        self.listener = listener
+        self.msg: MotorCommand | None = None
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def send(self, names, modes, goals) -> None:
+        self.msg = MotorCommand(name=list(names), mode=list(modes), goal=[float(g) for g in goals])
+        self.listener.commands.publish(self.msg)
+
+    def _run(self) -> None:
+        while self.running:
+            if self.msg is not None:
+                self.listener.commands.publish(self.msg)
+            time.sleep(0.02)
+
+    def stop(self) -> None:
+        self.running = False
+        self.thread.join(timeout=1.0)
 
 
 def _latest(listener, since: float = 0.0):
@@ -67,7 +100,8 @@ def test_states_rate_commands_modes_and_nan(listener, start_node, chain, config_
     assert all(m.torque_enabled)
 
     # a position goal, clamped to the joint limit where it exceeds it, and a switch to current mode
-    _command(listener, ["pitch_1", "pitch_2", "pitch_3"], [3, 0, 3], [0.2, 0.5, 50.0])
+    commander = Commander(listener)
+    commander.send(["pitch_1", "pitch_2", "pitch_3"], [3, 0, 3], [0.2, 0.5, 50.0])
     ok = listener.wait_for(
         lambda: (s := _latest(listener)) is not None and abs(s.position[i1] - 0.2) < 0.01 and s.operating_mode[i2] == 0,
         5.0,
@@ -89,6 +123,8 @@ def test_states_rate_commands_modes_and_nan(listener, start_node, chain, config_
     assert loop and "not finite" in loop[-1].message
     assert chain.servo(PITCH[2]).get(ct.GOAL_POSITION, 4, signed=True) == before
     assert abs(_latest(listener).position[i1] - 0.2) < 0.01
+    commander.stop()  # the commander falls silent: its goals time out into position hold
+    assert listener.wait_for(lambda: s2.table[ct.OPERATING_MODE] == 3, 3.0), "current-mode joint never held"
 
     # back to position mode through the service: torque off, change, torque restored
     res = listener.call(SetOperatingMode, "/motors/set_mode", SetOperatingMode.Request(name=["pitch_2"], mode=3))
@@ -96,9 +132,12 @@ def test_states_rate_commands_modes_and_nan(listener, start_node, chain, config_
     assert s2.table[ct.OPERATING_MODE] == 3 and s2.torque
     res = listener.call(SetTorque, "/motors/set_torque", SetTorque.Request(name=["pitch_4"], enable=False))
     assert res.success and not chain.servo(PITCH[3]).torque
+    assert chain.servo(PITCH[3]).table[ct.BUS_WATCHDOG] == 5  # armed with torque off too
     out = node.stop()
-    # shutdown policy 'hold': torque stays on and the watchdog is off so the servos keep holding
-    assert chain.servo(PITCH[0]).torque and chain.servo(PITCH[0]).table[ct.BUS_WATCHDOG] == 0, out
+    # shutdown policy 'hold': torque stays on, goal = present angle, the watchdog stays armed (or has tripped)
+    s1 = chain.servo(PITCH[0])
+    assert s1.torque and s1.table[ct.BUS_WATCHDOG] in (5, 0xFF), out
+    assert abs(s1.get(ct.GOAL_POSITION, 4, signed=True) - s1.position) < 3
 
 
 def test_faults_reported_within_a_cycle_and_recovered(listener, start_node, chain, config_copy) -> None:
@@ -184,3 +223,113 @@ def test_missing_servo_at_start_is_named_and_retried(listener, start_node, chain
     assert not any(chain.servo(i).torque for i in PITCH)  # nothing was enabled on an incomplete bus
     chain.servo(PITCH[4]).no_reply = False
     assert _valid_state(listener), "bus did not come up once the servo answered"
+
+
+def test_a_silent_commander_leaves_position_hold_within_the_timeout(listener, start_node, chain, config_copy) -> None:
+    """Item 2 of issue 10: a current goal lives command_timeout (100 ms), then position hold at the present angle."""
+    _bus(start_node, chain, config_copy)
+    assert _valid_state(listener)
+    s2 = chain.servo(PITCH[1])
+    t0 = time.monotonic()
+    _command(listener, ["pitch_2"], [0], [0.4])
+
+    def stamps(mode: int, after: float = 0.0) -> list[float]:
+        out = []
+        for m in listener.get("/motor_states", t0):
+            t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            if m.operating_mode[1] == mode and t > after:
+                out.append(t)
+        return out
+
+    current = listener.wait_for(lambda: stamps(0), 1.0)
+    for _ in range(4):  # one-shot commands: a new subscription may not have matched yet
+        if current:
+            break
+        _command(listener, ["pitch_2"], [0], [0.4])
+        current = listener.wait_for(lambda: stamps(0), 1.0)
+    assert current, [s.message for s in listener.statuses("dynamixel_bus: loop")][-3:]
+    held = listener.wait_for(lambda: stamps(3, current[0]), 5.0)
+    assert held, "still in current mode"
+    held_after = held[0] - current[0]  # on the bus node's clock, from the first reading in current mode
+    assert s2.torque and s2.table[ct.BUS_WATCHDOG] == 5
+    assert abs(s2.get(ct.GOAL_POSITION, 4, signed=True) - s2.position) < 40  # held where it was, not at 0
+    loop = listener.wait_for(
+        lambda: [
+            s
+            for s in listener.statuses("dynamixel_bus: loop")
+            if s.level == b"\x02" and any(kv.key == "fault" and kv.value == "command_timeout" for kv in s.values)
+        ],
+        3.0,
+    )
+    assert loop, "command timeout not on /diagnostics"
+    # the timeout (0.1 s) plus a few 32 ms cycles, with room for a loaded machine
+    assert held_after < 1.0, f"held {held_after:.2f} s after the current goal was seen (timeout 0.1 s)"
+    # a fresh command clears the fault
+    _command(listener, ["pitch_2"], [3], [0.0])
+    t = time.monotonic()
+    assert listener.wait_for(
+        lambda: [s for s in listener.statuses("dynamixel_bus: loop", t) if s.level == b"\x00"], 3.0
+    )
+
+
+def test_a_foreign_commander_is_refused_and_named(listener, start_node, chain, config_copy, ros_context) -> None:
+    import rclpy
+
+    from snake_ros import topics
+
+    _bus(start_node, chain, config_copy)
+    assert _valid_state(listener)
+    intruder = rclpy.create_node("intruder", context=ros_context)
+    try:
+        pub = intruder.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
+        goal = chain.servo(PITCH[2]).get(ct.GOAL_POSITION, 4, signed=True)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            pub.publish(MotorCommand(name=["pitch_3"], mode=[0], goal=[1.0]))
+            time.sleep(0.05)
+        foreign = [
+            s
+            for s in listener.statuses("dynamixel_bus: loop")
+            if any(kv.key == "fault" and kv.value == "foreign_commander" for kv in s.values)
+        ]
+        assert foreign and "/intruder" in foreign[-1].message
+        s3 = chain.servo(PITCH[2])
+        assert s3.table[ct.OPERATING_MODE] == 3 and s3.get(ct.GOAL_POSITION, 4, signed=True) == goal
+    finally:
+        intruder.destroy_node()
+
+
+def test_a_second_bus_node_on_the_port_is_refused(listener, start_node, chain, config_copy) -> None:
+    _bus(start_node, chain, config_copy)
+    assert _valid_state(listener)
+    second = _bus(start_node, chain, config_copy)
+    assert second.proc.wait(timeout=30) == 2
+    out = second.stop()
+    assert "in use by" in out and "second bus node" in out, out
+    busy = [
+        s
+        for s in listener.statuses("dynamixel_bus: loop")
+        if any(kv.key == "fault" and kv.value == "port_busy" for kv in s.values)
+    ]
+    assert busy, "the refused node did not say so on /diagnostics"
+    t = time.monotonic()
+    assert _valid_state(listener, t), "the first bus node stopped streaming"
+
+
+@pytest.mark.parametrize(
+    ("param", "text"),
+    [("rate:=-5", "parameter rate: -5 Hz is out of range"), ("diagnostics_period:=0.0", "busy loop")],
+)
+def test_bad_parameters_get_a_message(config_copy, param: str, text: str) -> None:
+    import subprocess
+    import sys
+
+    exe = str(Path(sys.executable).with_name("dynamixel_bus_node"))
+    run = subprocess.run(
+        [exe, "--ros-args", "-p", f"config_dir:={config_copy}", "-p", param],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert run.returncode == 2 and text in run.stderr and "Traceback" not in run.stderr + run.stdout, run.stderr

@@ -14,7 +14,7 @@ from typing import Any
 from snake_core.config._load import ConfigError, load_dataclass, spec, to_plain
 from snake_core.config._yaml import load_yaml_file, parse_yaml
 from snake_core.config.controllers import ControllersConfig
-from snake_core.config.hardware import FsrCalibration, MotorsConfig, SensorsConfig
+from snake_core.config.hardware import FsrCalibration, MotorsConfig, NetworkConfig, SensorsConfig
 from snake_core.config.robot import RobotConfig
 from snake_core.config.sim import SimConfig
 from snake_core.config.trackway import CASE_NAMES, CaseConfig, CasesConfig, TerrainConfig
@@ -41,6 +41,7 @@ class SnakeConfig:
     robot: RobotConfig = spec()
     motors: MotorsConfig = spec()
     sensors: SensorsConfig = spec()
+    network: NetworkConfig = spec()
     fsr_calibration: FsrCalibration = spec()
     controllers: ControllersConfig = spec()
     terrain: TerrainConfig = spec()
@@ -160,6 +161,7 @@ _SECTION_TYPES: dict[str, type] = {
     "robot": RobotConfig,
     "motors": MotorsConfig,
     "sensors": SensorsConfig,
+    "network": NetworkConfig,
     "fsr_calibration": FsrCalibration,
     "controllers": ControllersConfig,
     "terrain": TerrainConfig,

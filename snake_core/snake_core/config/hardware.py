@@ -66,6 +66,13 @@ class MotorsConfig:
         1.0, unit="s", gt=0.0, le=60.0, doc="how often temperature (addr 146) and voltage (addr 144) are read"
     )
     torque_on_start: bool = spec(True, doc="enable torque once goals equal present positions")
+    command_timeout: float = spec(
+        0.1,
+        unit="s",
+        ge=0.02,
+        le=1.0,
+        doc="a goal is held this long after its command; past it the joint holds its present angle",
+    )
 
     def check(self) -> list[tuple[str, str, str]]:
         ids = [*self.pitch_ids, *self.yaw_ids, self.active_wheel_id]
@@ -78,6 +85,22 @@ class MotorsConfig:
         if self.active_wheel_direction == 0:
             found.append(("active_wheel_direction", "0", "+1 or -1"))
         return found
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """The robot's ROS graph: a domain of its own and discovery kept to this host or named peers."""
+
+    domain_id: int = spec(57, ge=0, le=101, doc="ROS_DOMAIN_ID of the robot path (0 is everyone's default)")
+    discovery: Literal["localhost", "subnet", "peers"] = spec(
+        "localhost", doc="ROS_AUTOMATIC_DISCOVERY_RANGE: this host only, the subnet, or this host plus `peers`"
+    )
+    peers: tuple[str, ...] = spec((), doc="hosts for ROS_STATIC_PEERS when discovery is 'peers'")
+
+    def check(self) -> list[tuple[str, str, str]]:
+        if self.discovery == "peers" and not self.peers:
+            return [("peers", "an empty list", "at least one host when discovery is 'peers'")]
+        return []
 
 
 @dataclass(frozen=True)

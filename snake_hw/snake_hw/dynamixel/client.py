@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import math
 import os
 import select
@@ -31,6 +32,7 @@ from snake_core.signals import (
 from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.protocol import ERROR_ALERT, ProtocolError, decode_fast_sync_status, signed, u16, u32
 
+STARTUP_SLACK_MS = 20.0
 ROLE_PITCH = "pitch"
 ROLE_YAW = "yaw"
 ROLE_WHEEL = "wheel"
@@ -41,7 +43,35 @@ SERIAL_ERRORS = (serial.SerialException, OSError, termios.error)
 
 
 class BusError(Exception):
-    """The bus cannot do what was asked: a servo is missing or wrong, the port is lost, or a goal is bad."""
+    """The bus cannot do what was asked: a servo is missing or wrong, the port is lost, or a goal is bad.
+
+    ``fault`` is the short code of docs/safety.md (port_lost, port_busy, chain_break:<id>, ...), or ''.
+    """
+
+    def __init__(self, message: str, fault: str = "") -> None:
+        super().__init__(message)
+        self.fault = fault
+
+
+FAULT_PORT_LOST = "port_lost"
+FAULT_PORT_BUSY = "port_busy"
+
+
+def port_holders(port: str) -> list[str]:
+    """'pid (name)' of every other process that has ``port`` open: what a busy port's message names."""
+    target = os.path.realpath(port)
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            fds = list((entry / "fd").iterdir())
+            if any(os.path.realpath(fd) == target for fd in fds):
+                name = (entry / "comm").read_text().strip()
+                found.append(f"pid {entry.name} ({name})")
+        except OSError:
+            continue
+    return found
 
 
 def set_latency_timer(port: str, seconds: float) -> tuple[float, str]:
@@ -71,16 +101,20 @@ def set_latency_timer(port: str, seconds: float) -> tuple[float, str]:
 class _Port(PortHandler):  # type: ignore[misc]
     """The SDK's port, counting bytes, with reply timeouts from the real latency and no busy spinning."""
 
+    is_open: bool
+    tx_time_per_byte: float
+
     def __init__(self, name: str, latency: float) -> None:
         super().__init__(name)
         self.latency_ms = latency * 1000.0
+        self.slack_ms = 0.0  # extra reply wait while bringing the bus up, where no cycle deadline runs
         self.bytes_out = 0
         self.bytes_in = 0
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - SDK name
         # The SDK assumes its 16 ms LATENCY_TIMER; with the timer at 1 ms a silent servo costs ~4 ms, not 34.
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 3.0
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 3.0 + self.slack_ms
 
     def readPort(self, length: int) -> Any:  # noqa: N802 - SDK name
         # The SDK polls a timeout=0 port in a loop; wait on the descriptor instead so a reply wait costs no CPU.
@@ -94,6 +128,33 @@ class _Port(PortHandler):  # type: ignore[misc]
         written = self.ser.write(bytes(packet))
         self.bytes_out += written or 0
         return written
+
+    def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 - SDK name
+        # One bus node per bus: two would both execute every command. pyserial's exclusive=True takes an
+        # flock(LOCK_EX|LOCK_NB) on the tty (other processes' opens fail at once); TIOCEXCL then refuses
+        # further opens of the tty by anyone without CAP_SYS_ADMIN, even those that never take the flock.
+        if self.is_open:
+            self.closePort()
+        try:
+            self.ser = serial.Serial(
+                port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS, timeout=0, exclusive=True
+            )
+        except serial.SerialException as exc:
+            if "exclusively lock" in str(exc):
+                holders = port_holders(self.port_name)
+                raise BusError(
+                    f"the Dynamixel port {self.port_name} is in use by "
+                    + (", ".join(holders) if holders else "another process")
+                    + ": a second bus node on one bus would double every command; stop the other one first",
+                    FAULT_PORT_BUSY,
+                ) from exc
+            raise
+        with contextlib.suppress(OSError):
+            fcntl.ioctl(self.ser.fileno(), termios.TIOCEXCL)
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
 
 
 @dataclass
@@ -148,6 +209,8 @@ class BusStats:
     fast_fallbacks: int = 0
     reopens: int = 0
     rejected_commands: int = 0
+    watchdog_rearms: int = 0  # cycles after a host silence near the Bus Watchdog time
+    last_gap: float = 0.0  # s, the longest such silence seen last
     last_cycle_transactions: int = 0
     last_cycle_bytes: int = 0
     events: list[str] = field(default_factory=list)
@@ -188,6 +251,7 @@ class DynamixelBus:
         self._wheel_dirty = False
         self._last_housekeeping = -math.inf
         self._last_any_answer = -math.inf
+        self._last_cycle = math.inf
         self._writers: dict[tuple[int, int], Any] = {}
         self.stats = BusStats()
 
@@ -197,36 +261,44 @@ class DynamixelBus:
     def is_open(self) -> bool:
         return self.port is not None
 
-    def open(self) -> None:
-        """Open the port and bring every servo up: ping, check, configure with torque off, goals = present."""
+    def open(self, enable_torque: bool = True) -> None:
+        """Open the port and bring every servo up: ping, check, configure, goals = present, watchdog armed.
+
+        Torque comes on (where ``torque_on_start``) only with ``enable_torque``; else see ``activate``.
+        """
         self.latency, self.latency_note = set_latency_timer(self.port_name, self.cfg.latency_timer)
         self.log(self.latency_note)
         port = _Port(self.port_name, self.latency)
         try:
             opened = port.setBaudRate(self.cfg.baud)
         except SERIAL_ERRORS as exc:
-            raise BusError(f"cannot open the Dynamixel port {self.port_name}: {exc}") from exc
+            raise BusError(f"cannot open the Dynamixel port {self.port_name}: {exc}", FAULT_PORT_LOST) from exc
         if not opened:
             raise BusError(f"baud rate {self.cfg.baud} is not one the U2D2 port supports")
         self.port = port
         self._readers: dict[bool, Any] = {}
         self._writers = {}
+        # a late reply to one start-up read would be taken for the next one (same ID): wait long enough
+        port.slack_ms = STARTUP_SLACK_MS
         try:
-            self._bring_up()
+            self._bring_up(enable_torque)
         except SERIAL_ERRORS as exc:
             self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} during start-up: {exc}") from exc
+            raise BusError(f"lost the Dynamixel port {self.port_name} during start-up: {exc}", FAULT_PORT_LOST) from exc
         except BusError:
             self._drop_port()
             raise
+        port.slack_ms = 0.0
         self._last_any_answer = time.monotonic()
+        self._last_cycle = math.inf  # armed just now: the first cycle needs no re-arm
 
-    def _bring_up(self) -> None:
-        missing, wrong = [], []
+    def _bring_up(self, enable_torque: bool) -> None:
+        missing, wrong, silent = [], [], []
         for s in self.servos:
             model = self._ping(s, attempts=3)
             if model is None:
                 missing.append(s.label())
+                silent.append(s.id)
                 continue
             expected = self.cfg.active_wheel_model if s.role == ROLE_WHEEL else self.cfg.pitch_model
             if model != expected:
@@ -235,7 +307,8 @@ class DynamixelBus:
         if missing:
             raise BusError(
                 f"no reply from {', '.join(missing)} on {self.port_name}: check the 12 V supply, the daisy chain, "
-                f"the IDs in config/hardware.yaml and that every servo runs at {self.cfg.baud} baud (addr 8)"
+                f"the IDs in config/hardware.yaml and that every servo runs at {self.cfg.baud} baud (addr 8)",
+                silence_fault(silent, [s.id for s in self.servos]),
             )
         if wrong:
             raise BusError("; ".join(wrong))
@@ -256,12 +329,31 @@ class DynamixelBus:
         )
         for s in self.servos:
             self._configure(s, restore_goals=False)
-            s.torque_wanted = self.cfg.torque_on_start
+            s.torque_wanted = self.cfg.torque_on_start and enable_torque
         for s in self.servos:
             if s.torque_wanted:
                 self._torque(s, True)
         for s in self.servos:
+            # armed whatever the torque: it only watches while torque is on (e-manual, addr 98), and then always
             self._arm_watchdog(s)
+
+    def activate(self) -> None:
+        """Torque on where ``torque_on_start``, from goals = present angles, the watchdog freshly armed."""
+        try:
+            for s in self.servos:
+                self._write(s, ct.BUS_WATCHDOG, 1, 0)  # Bus Watchdog, addr 98: clear a trip while we were idle
+                s.goal_current = 0.0
+                s.goal_velocity = 0.0
+                if s.role != ROLE_WHEEL:
+                    s.goal_position = self._clamp_position(s, self._present_angle(s))
+                self._write_goals(s)
+                s.torque_wanted = self.cfg.torque_on_start
+                if s.torque_wanted:
+                    self._torque(s, True)
+                self._arm_watchdog(s)
+        except SERIAL_ERRORS as exc:
+            self._drop_port()
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
 
     def _configure(self, s: Servo, restore_goals: bool) -> None:
         """Torque off, EEPROM settings, gains, goals; the order the e-manual requires for EEPROM writes."""
@@ -300,9 +392,9 @@ class DynamixelBus:
         self._write(s, ct.GOAL_POSITION, 4, s.joint.ticks(s.goal_position))  # Goal Position, addr 116
 
     def _arm_watchdog(self, s: Servo) -> None:
-        steps = round(self.cfg.bus_watchdog / ct.WATCHDOG_STEP)
-        if steps > 0:
-            self._write(s, ct.BUS_WATCHDOG, 1, min(steps, 127))  # Bus Watchdog, addr 98
+        # never 0 (which disables it): at least one 20 ms step
+        steps = max(1, min(round(self.cfg.bus_watchdog / ct.WATCHDOG_STEP), 127))
+        self._write(s, ct.BUS_WATCHDOG, 1, steps)  # Bus Watchdog, addr 98
 
     # ---------------------------------------------------------------- single-servo transactions
 
@@ -323,9 +415,14 @@ class DynamixelBus:
     def _read(self, s: Servo, address: int, size: int, signed_value: bool = False, attempts: int = 3) -> int:
         port = self._need_port()
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[size]
+        result, error = COMM_SUCCESS, 0
         for _ in range(attempts):
             self.stats.transactions += 1
-            value, result, error = fn(port, s.id, address)
+            try:
+                value, result, error = fn(port, s.id, address)
+            except (IndexError, ValueError):  # a garbled or misplaced reply the SDK could not unpack
+                self.stats.comm_errors += 1
+                continue
             if result == COMM_SUCCESS and not error & 0x7F:
                 value = int(value)
                 if signed_value and value >= 1 << (8 * size - 1):
@@ -369,14 +466,23 @@ class DynamixelBus:
         port = self._need_port()
         before = self.stats.transactions
         bytes_before = port.bytes_in + port.bytes_out
+        start = time.monotonic()
+        gap = start - self._last_cycle
+        self._last_cycle = start
         try:
+            if gap > 0.8 * self.cfg.bus_watchdog:
+                # this host was silent about as long as the Bus Watchdog: the servos may have stopped (addr 98
+                # reads -1 and goals are read-only); clear and re-arm so the fresh goals of this cycle act
+                self._rearm_watchdogs()
+                self.stats.watchdog_rearms += 1
+                self.stats.last_gap = gap
             self._read_states()
             stamp = clock()
             self._write_cycle()
             self._housekeeping()
         except SERIAL_ERRORS as exc:
             self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc}); will reopen") from exc
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc}); will reopen", FAULT_PORT_LOST) from exc
         self.stats.cycles += 1
         self.stats.last_cycle_transactions = self.stats.transactions - before
         self.stats.last_cycle_bytes = port.bytes_in + port.bytes_out - bytes_before
@@ -385,9 +491,20 @@ class DynamixelBus:
             self._drop_port()
             raise BusError(
                 f"no servo has answered for {now - self._last_any_answer:.2f} s on {self.port_name}: "
-                "check the U2D2 cable, the RS485 chain and the 12 V supply"
+                "check the U2D2 cable, the RS485 chain and the 12 V supply",
+                f"chain_break:{min(s.id for s in self.servos)}",
             )
         return self.readings(stamp)
+
+    def _rearm_watchdogs(self) -> None:
+        steps = max(1, min(round(self.cfg.bus_watchdog / ct.WATCHDOG_STEP), 127))
+        for value in (0, steps):  # Bus Watchdog, addr 98: 0 clears a trip, then armed again
+            group = GroupSyncWrite(self._need_port(), self.ph, ct.BUS_WATCHDOG, 1)
+            for s in self.servos:
+                group.addParam(s.id, [value])
+            self.stats.transactions += 1
+            if group.txPacket() != COMM_SUCCESS:
+                self.stats.comm_errors += 1
 
     def _reader(self, fast: bool) -> Any:
         if fast not in self._readers:
@@ -659,7 +776,7 @@ class DynamixelBus:
                 self.log(f"{s.label()} switched to {MODE_NAMES[mode]} mode")
         except SERIAL_ERRORS as exc:
             self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})") from exc
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
 
     def set_torque(self, names: Sequence[str], enable: bool) -> None:
         """Torque Enable (addr 64) of the named joints (all when empty)."""
@@ -670,7 +787,7 @@ class DynamixelBus:
                 self._torque(s, enable)
         except SERIAL_ERRORS as exc:
             self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})") from exc
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
 
     def reboot(self, names: Iterable[str]) -> list[str]:
         """Reboot (0x08) the named servos (those with a hardware error when empty), then restore mode and goals."""
@@ -705,7 +822,7 @@ class DynamixelBus:
                 self.log(f"{s.label()} rebooted; {MODE_NAMES[s.mode]} mode and goals restored")
         except SERIAL_ERRORS as exc:
             self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})") from exc
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
         return done
 
     # ---------------------------------------------------------------- faults and shutdown
@@ -754,22 +871,94 @@ class DynamixelBus:
             if s.torque != s.torque_wanted:
                 self._torque(s, s.torque_wanted)
 
+    def hold(self, names: Sequence[str] = ()) -> list[str]:
+        """Position hold at the present angle (all joints when empty); the wheel stops. Returns what was held.
+
+        A current-mode joint switches to position mode first: holding never means keeping a current.
+        Goals are written at once (not at the next cycle), so a hold reaches the servos even if no cycle follows.
+        """
+        servos = [self._servo(n) for n in names] if names else self.servos
+        done = []
+        try:
+            for s in servos:
+                if s.role == ROLE_WHEEL:
+                    s.goal_velocity = 0.0
+                    self._write(s, ct.GOAL_VELOCITY, 4, 0)  # Goal Velocity, addr 104
+                elif s.mode != MODE_POSITION:
+                    self.set_mode([s.name], MODE_POSITION)  # goal = present angle, torque restored
+                else:
+                    angle = s.position if s.valid else self._present_angle(s)
+                    s.goal_position = self._clamp_position(s, angle)
+                    self._write(s, ct.GOAL_POSITION, 4, s.joint.ticks(s.goal_position))  # Goal Position, addr 116
+                done.append(s.name)
+        except SERIAL_ERRORS as exc:
+            self._drop_port()
+            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
+        return done
+
+    def faults(self) -> list[tuple[str, str]]:
+        """(code, message) of every fault that must end a trial (docs/safety.md), worst first."""
+        out: list[tuple[str, str]] = []
+        overloaded = [s for s in self.readable if s.hardware_error & HW_ERROR_OVERLOAD]
+        if overloaded:
+            out.append(
+                (
+                    "overload:" + ",".join(str(s.id) for s in overloaded),
+                    f"overload (addr 70) in {', '.join(s.label() for s in overloaded)}: torque cut by the servo",
+                )
+            )
+        other = [s for s in self.readable if s.hardware_error and not s.hardware_error & HW_ERROR_OVERLOAD]
+        if other:
+            out.append(
+                (
+                    "hardware_error:" + ",".join(str(s.id) for s in other),
+                    "hardware error (addr 70): "
+                    + ", ".join(f"{s.label()} {ct.describe_hardware_error(s.hardware_error)}" for s in other),
+                )
+            )
+        silent = [s.id for s in self.readable if not s.valid and s.misses > 2]
+        if silent and self.is_open:
+            code = silence_fault(silent, [s.id for s in self.readable])
+            if code.startswith("chain_break"):
+                message = f"chain break: servos from ID {min(silent)} on are silent ({len(silent)} servos)"
+            else:
+                message = f"servo(s) silent: ID {', '.join(map(str, silent))}"
+            out.append((code, message))
+        return out
+
     def close(self, policy: str | None = None) -> None:
-        """Leave the servos as ``motors.shutdown_torque`` says: hold (torque on, watchdog off) or off."""
+        """Leave the servos as ``motors.shutdown_torque`` says: hold (position hold at the present angle) or off.
+
+        The Bus Watchdog (addr 98) stays armed either way: once this node is silent the servos stop.
+        """
         policy = policy or self.cfg.shutdown_torque
         if self.port is None:
             return
         try:
-            for s in self.servos:
-                if policy == "off":
+            if policy == "off":
+                for s in self.servos:
                     self._write(s, ct.TORQUE_ENABLE, 1, 0, attempts=2)  # Torque Enable, addr 64
-                else:
-                    # holding needs the Bus Watchdog (addr 98) off, or the servos stop once we fall silent
-                    self._write(s, ct.BUS_WATCHDOG, 1, 0, attempts=2)
+                    s.torque = False
+            else:
+                self.hold()
         except (BusError, *SERIAL_ERRORS) as exc:
             self.log(f"shutdown policy {policy!r} not fully applied: {exc}")
         finally:
             self._drop_port()
+
+
+def silence_fault(silent: Sequence[int], chain: Sequence[int]) -> str:
+    """chain_break:<first id> when every servo from the first silent one on (ID order, head to tail) is silent.
+
+    The daisy chain runs head to tail in ID order (docs/hardware.md): a broken link silences its whole tail.
+    """
+    order = sorted(chain)
+    quiet = set(silent)
+    first = min(quiet)
+    tail = {i for i in order if i >= first}
+    if len(quiet) > 1 and quiet == tail:
+        return f"chain_break:{first}"
+    return "servo_silent:" + ",".join(str(i) for i in sorted(quiet))
 
 
 def wire_bytes_per_cycle(n_servos: int, fast: bool, goal_bytes: int = 4) -> int:

@@ -1,0 +1,126 @@
+"""The ROS-free command guard of the bus and mock nodes: a goal lives a few cycles, only the trial's commanders may set it."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+from snake_core.signals import JointCommand
+
+# The nodes that may command the joints: the controller, and the supervisor while it climbs (S2.2).
+DEFAULT_COMMANDERS = ("/controller", "/trial_supervisor")
+
+FAULT_TIMEOUT = "command_timeout"
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the rmw graph says of a writer whose participant is not yet discovered
+FAULT_FOREIGN = "foreign_commander"
+
+
+class CommandGuardError(Exception):
+    """The guard was configured with a timeout or commander list it cannot work with."""
+
+
+def qualified(name: str, namespace: str = "/") -> str:
+    """A node's fully qualified name, '/ns/name', the way the commander list spells it."""
+    ns = namespace.rstrip("/")
+    return f"{ns}/{name}" if not name.startswith("/") else name
+
+
+@dataclass
+class GuardVerdict:
+    """What the guard said about the command stream at one moment, for /diagnostics."""
+
+    fault: str = ""  # "", command_timeout or foreign_commander
+    message: str = ""
+    held: tuple[str, ...] = ()
+
+
+@dataclass
+class CommandGuard:
+    """Holds each joint's goal for at most ``timeout`` s of the node's clock after the command that set it.
+
+    Past the timeout a joint is *held*: the node puts it in position hold at its present angle (a
+    current-mode joint too: holding never means keeping a current). Commands are taken only while
+    every publisher of the command topic is one of ``commanders`` (one node each); a foreign or
+    duplicate publisher makes the guard refuse every command until it is gone, so the joints fall
+    back to hold within the timeout.
+    """
+
+    timeout: float
+    commanders: Sequence[str] = DEFAULT_COMMANDERS
+    fresh: dict[str, float] = field(default_factory=dict)  # joint -> node time of its last goal
+    held: set[str] = field(default_factory=set)
+    foreign: str = ""
+    unknown: bool = False  # some publisher's node name is not known yet: look again
+    refused: int = 0
+    timeouts: int = 0
+    timed_out_at: float = -math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.timeout) and self.timeout > 0.0):
+            raise CommandGuardError(f"command timeout {self.timeout!r} s is not a positive number of seconds")
+        self.commanders = tuple(qualified(c) for c in self.commanders if c)
+        if not self.commanders:
+            raise CommandGuardError("the commander list is empty: no node could command the joints")
+
+    # ---- senders
+
+    def check_publishers(self, publishers: Iterable[str]) -> str:
+        """Judge the publishers of the command topic (fully qualified node names); returns the problem or ''."""
+        # DDS may list a writer before its node's name is known: judge it once the name arrives
+        counts = Counter(p for p in publishers if UNKNOWN_NODE not in p)
+        self.unknown = any(UNKNOWN_NODE in p for p in publishers)
+        strangers = sorted(n for n in counts if n not in self.commanders)
+        doubles = sorted(n for n, k in counts.items() if k > 1 and n in self.commanders)
+        problem = ""
+        if strangers:
+            problem = f"commands refused: {', '.join(strangers)} publish(es) motor commands (allowed: "
+            problem += f"{', '.join(self.commanders)})"
+        elif doubles:
+            problem = f"commands refused: {', '.join(f'{counts[n]} nodes named {n}' for n in doubles)} publish motor "
+            problem += "commands (a second trial on this robot?)"
+        self.foreign = problem
+        return problem
+
+    # ---- goals
+
+    def accept(self, cmd: JointCommand, now: float) -> bool:
+        """Take a command's joints as fresh at ``now``; False (and counted) when commands are refused."""
+        if self.foreign:
+            self.refused += 1
+            return False
+        for name in cmd.name:
+            self.fresh[name] = now
+            self.held.discard(name)
+        return True
+
+    def due(self, now: float) -> list[str]:
+        """Joints whose goal just outlived the timeout: the caller holds them (each is returned once)."""
+        late = [n for n, t in self.fresh.items() if n not in self.held and now - t > self.timeout]
+        if late:
+            self.held.update(late)
+            self.timeouts += 1
+            self.timed_out_at = now
+        return late
+
+    def hold_all(self) -> list[str]:
+        """Every joint ever commanded and not yet held (a foreign commander appeared): hold them now."""
+        late = [n for n in self.fresh if n not in self.held]
+        self.held.update(late)
+        return late
+
+    def verdict(self) -> GuardVerdict:
+        if self.foreign:
+            return GuardVerdict(FAULT_FOREIGN, self.foreign, tuple(sorted(self.held)))
+        if self.held:
+            names = sorted(self.held)
+            shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
+            message = f"no command for {self.timeout * 1000:.0f} ms: {shown} in position hold at the present angle"
+            return GuardVerdict(FAULT_TIMEOUT, message, tuple(names))
+        return GuardVerdict()
+
+    def reset(self) -> None:
+        """Forget every goal (the node deactivated): nothing is due until the next command."""
+        self.fresh.clear()
+        self.held.clear()

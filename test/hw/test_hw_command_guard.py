@@ -1,0 +1,62 @@
+"""The ROS-free command guard (contract 4): goal lifetime, hold, and who may command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from snake_core.signals import JointCommand
+from snake_hw.command_guard import CommandGuard, CommandGuardError, qualified
+
+
+def _cmd(*names: str) -> JointCommand:
+    n = len(names)
+    return JointCommand(stamp=0.0, name=names, mode=np.zeros(n, np.uint8), goal=np.full(n, 0.3))
+
+
+def test_a_goal_lives_the_timeout_then_its_joint_is_held_once() -> None:
+    guard = CommandGuard(timeout=0.1)
+    assert guard.accept(_cmd("pitch_1", "pitch_2"), now=1.0)
+    assert guard.due(1.09) == []  # not past the timeout yet
+    guard.accept(_cmd("pitch_2"), now=1.05)
+    assert guard.due(1.1001) == ["pitch_1"]
+    assert guard.due(1.12) == []  # held already: not returned twice
+    assert guard.due(1.16) == ["pitch_2"]
+    verdict = guard.verdict()
+    assert verdict.fault == "command_timeout" and verdict.held == ("pitch_1", "pitch_2")
+    assert "position hold" in verdict.message and "100 ms" in verdict.message
+    guard.accept(_cmd("pitch_1", "pitch_2"), now=2.0)
+    assert guard.verdict().fault == "" and guard.timeouts == 2
+
+
+def test_nothing_is_due_before_the_first_command() -> None:
+    guard = CommandGuard(timeout=0.1)
+    assert guard.due(1e6) == [] and guard.verdict().fault == ""
+
+
+def test_only_the_named_commanders_may_command() -> None:
+    guard = CommandGuard(timeout=0.1, commanders=("controller", "/trial_supervisor"))
+    assert guard.check_publishers(["/controller", "/trial_supervisor"]) == ""
+    assert guard.accept(_cmd("pitch_1"), now=0.0)
+    problem = guard.check_publishers(["/controller", "/intruder"])
+    assert "/intruder" in problem and guard.verdict().fault == "foreign_commander"
+    assert not guard.accept(_cmd("pitch_1"), now=0.05) and guard.refused == 1
+    assert guard.hold_all() == ["pitch_1"]
+    # two controllers of one name: a second trial on the same robot
+    assert "2 nodes named /controller" in guard.check_publishers(["/controller", "/controller"])
+    # a writer whose node is not discovered yet is judged later, not refused
+    assert guard.check_publishers(["/controller", "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]) == ""
+    assert guard.unknown
+    assert guard.check_publishers(["/controller"]) == "" and guard.accept(_cmd("pitch_1"), now=1.0)
+
+
+@pytest.mark.parametrize("timeout", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_timeout_that_disables_the_guard_is_refused(timeout: float) -> None:
+    with pytest.raises(CommandGuardError, match="not a positive number"):
+        CommandGuard(timeout=timeout)
+
+
+def test_names_are_qualified() -> None:
+    assert qualified("controller") == "/controller"
+    assert qualified("controller", "/robot") == "/robot/controller"
+    assert qualified("controller", "/robot/") == "/robot/controller"

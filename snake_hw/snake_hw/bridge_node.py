@@ -45,6 +45,7 @@ class BridgeNode(LifecycleNode):
             check_timeout("first_line_timeout", declare_number(self, "first_line_timeout", 0.0), 0.1, 30.0) or 3.0
         )
         self.autostart = bool(self.declare_parameter("autostart", True).value)
+        self.autostart_pending = self.autostart  # autostart has not activated the node yet
         cfg = load_config(Path(config_dir) if config_dir else None)
         self.sensors = cfg.sensors
         self.core = BridgeCore(cfg.sensors, cfg.fsr_calibration, cfg.robot.imu.offset)
@@ -128,10 +129,13 @@ class BridgeNode(LifecycleNode):
 
     def start_up(self) -> None:
         """autostart: configure then activate, as a lifecycle manager would; a failed configure is retried."""
-        if self.lifecycle != "unconfigured":
+        if self.lifecycle not in ("unconfigured", "inactive"):
             return
-        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
-            self.trigger_activate()
+        if self.lifecycle == "inactive" and not self.autostart_pending:
+            return  # deactivated on purpose: autostart does not undo that
+        if self.lifecycle == "unconfigured" and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            return
+        self.autostart_pending = self.trigger_activate() != TransitionCallbackReturn.SUCCESS
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -69,6 +69,7 @@ class BusNode(LifecycleNode):
         timeout = check_timeout("command_timeout", declare_number(self, "command_timeout", 0.0))
         commanders = string_list("commanders", self.declare_parameter("commanders", list(topics.COMMANDERS)).value)
         self.autostart = bool(self.declare_parameter("autostart", True).value)
+        self.autostart_pending = self.autostart  # autostart has not activated the node yet
         cfg = load_config(Path(config_dir) if config_dir else None)
         self.cfg = cfg.motors
         self.bus = DynamixelBus(cfg.motors, cfg.robot, port=port or None, log=self.get_logger().info)
@@ -213,7 +214,10 @@ class BusNode(LifecycleNode):
             if self.guard.unknown:
                 self.publisher_count = -1  # a name still unknown: judge again at the next check
         if problem != was:
-            (self.get_logger().error if problem else self.get_logger().info)(problem or "commanders back to normal")
+            if problem:
+                self.get_logger().error(problem)
+            else:
+                self.get_logger().info("commanders back to normal")
             self.publish_diagnostics()
 
     def _on_command(self, msg: MotorCommand) -> None:
@@ -518,10 +522,13 @@ class BusNode(LifecycleNode):
 
     def start_up(self) -> None:
         """autostart: configure then activate, as a lifecycle manager would; a failed configure is retried."""
-        if self.lifecycle != "unconfigured" or self.fatal:
+        if self.fatal or self.lifecycle not in ("unconfigured", "inactive"):
             return
-        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
-            self.trigger_activate()
+        if self.lifecycle == "inactive" and not self.autostart_pending:
+            return  # deactivated on purpose: autostart does not undo that
+        if self.lifecycle == "unconfigured" and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            return
+        self.autostart_pending = self.trigger_activate() != TransitionCallbackReturn.SUCCESS
 
     def say_last_words(self, executor: Any, wait: float = 3.0) -> None:
         """Before exiting on a fatal fault: let /diagnostics subscribers match, then tell them (ERROR, fault)."""

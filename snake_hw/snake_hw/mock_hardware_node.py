@@ -151,7 +151,10 @@ class MockHardware:
         if problem and not was:
             self.hold(self.guard.hold_all())
         if problem != was:
-            (self.node.get_logger().error if problem else self.node.get_logger().info)(problem or "commanders ok")
+            if problem:
+                self.node.get_logger().error(problem)
+            else:
+                self.node.get_logger().info("commanders back to normal")
             self.publish_diagnostics()
 
     def hold(self, names: list[str]) -> None:

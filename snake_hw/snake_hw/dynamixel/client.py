@@ -339,6 +339,8 @@ class DynamixelBus:
 
     def activate(self) -> None:
         """Torque on where ``torque_on_start``, from goals = present angles, the watchdog freshly armed."""
+        port = self._need_port()
+        port.slack_ms = STARTUP_SLACK_MS  # no cycle runs yet: replies may take their time
         try:
             for s in self.servos:
                 self._write(s, ct.BUS_WATCHDOG, 1, 0)  # Bus Watchdog, addr 98: clear a trip while we were idle
@@ -354,6 +356,9 @@ class DynamixelBus:
         except SERIAL_ERRORS as exc:
             self._drop_port()
             raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
+        finally:
+            port.slack_ms = 0.0
+        self._last_cycle = math.inf
 
     def _configure(self, s: Servo, restore_goals: bool) -> None:
         """Torque off, EEPROM settings, gains, goals; the order the e-manual requires for EEPROM writes."""

@@ -9,9 +9,6 @@ from dataclasses import dataclass, field
 
 from snake_core.signals import JointCommand
 
-# The nodes that may command the joints: the controller, and the supervisor while it climbs (S2.2).
-DEFAULT_COMMANDERS = ("/controller", "/trial_supervisor")
-
 FAULT_TIMEOUT = "command_timeout"
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the rmw graph says of a writer whose participant is not yet discovered
 FAULT_FOREIGN = "foreign_commander"
@@ -48,7 +45,7 @@ class CommandGuard:
     """
 
     timeout: float
-    commanders: Sequence[str] = DEFAULT_COMMANDERS
+    commanders: Sequence[str]  # fully qualified node names (snake_ros.topics.COMMANDERS in the nodes)
     fresh: dict[str, float] = field(default_factory=dict)  # joint -> node time of its last goal
     held: set[str] = field(default_factory=set)
     foreign: str = ""

@@ -54,3 +54,7 @@ LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+# The nodes that may publish MOTOR_COMMANDS (contract 4): the controller, and the supervisor while it
+# climbs (S2.2). The bus and mock nodes refuse commands while any other node publishes there.
+COMMANDERS = ("/controller", "/trial_supervisor")

@@ -8,6 +8,8 @@ import pytest
 from snake_core.signals import JointCommand
 from snake_hw.command_guard import CommandGuard, CommandGuardError, qualified
 
+COMMANDERS = ("/controller", "/trial_supervisor")
+
 
 def _cmd(*names: str) -> JointCommand:
     n = len(names)
@@ -15,7 +17,7 @@ def _cmd(*names: str) -> JointCommand:
 
 
 def test_a_goal_lives_the_timeout_then_its_joint_is_held_once() -> None:
-    guard = CommandGuard(timeout=0.1)
+    guard = CommandGuard(timeout=0.1, commanders=COMMANDERS)
     assert guard.accept(_cmd("pitch_1", "pitch_2"), now=1.0)
     assert guard.due(1.09) == []  # not past the timeout yet
     guard.accept(_cmd("pitch_2"), now=1.05)
@@ -30,7 +32,7 @@ def test_a_goal_lives_the_timeout_then_its_joint_is_held_once() -> None:
 
 
 def test_nothing_is_due_before_the_first_command() -> None:
-    guard = CommandGuard(timeout=0.1)
+    guard = CommandGuard(timeout=0.1, commanders=COMMANDERS)
     assert guard.due(1e6) == [] and guard.verdict().fault == ""
 
 
@@ -53,7 +55,7 @@ def test_only_the_named_commanders_may_command() -> None:
 @pytest.mark.parametrize("timeout", [0.0, -1.0, float("nan"), float("inf")])
 def test_a_timeout_that_disables_the_guard_is_refused(timeout: float) -> None:
     with pytest.raises(CommandGuardError, match="not a positive number"):
-        CommandGuard(timeout=timeout)
+        CommandGuard(timeout=timeout, commanders=COMMANDERS)
 
 
 def test_names_are_qualified() -> None:

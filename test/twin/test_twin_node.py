@@ -81,7 +81,7 @@ def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
     shape = twin.start()
     twin.read()
     mock_node = Node("mock_hardware", context=ros_context)
-    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0)
+    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0, commanders=("/tiny_controller",))
     mock_exec = SingleThreadedExecutor(context=ros_context)
     mock_exec.add_node(mock_node)
     test_node = Node("tiny_controller", context=ros_context)

@@ -201,18 +201,14 @@ class ThreadedRecorder:
             )
 
     def _fail(self, exc: Exception, lost: int, close: bool = True) -> None:
+        full = isinstance(exc, OSError) and exc.errno == errno.ENOSPC
+        code, why = (FAULT_DISK_FULL, f"disk full: {exc}") if full else (FAULT_WRITE_ERROR, f"write error: {exc}")
         with self._lock:
-            self._error = self._error or str(exc)
-            self._fault = self._fault or FAULT_WRITE_ERROR
             self._dropped += lost
-        if not close:
-            return
-        if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
-            with self._lock:
-                self._fault = FAULT_DISK_FULL
-            self._fault_close(FAULT_DISK_FULL, f"disk full: {exc}")
-        elif self._summary is None:
-            self._fault_close(FAULT_WRITE_ERROR, f"write error: {exc}")
+        if close:
+            self._fault_close(code, why)
+        else:
+            self._fail_fault(code, why)
 
     def _run(self) -> None:
         while True:
@@ -240,7 +236,14 @@ class ThreadedRecorder:
             try:
                 self.writer.write(item.topic, item.data, item.log_time, item.publish_time)
                 ok = True
-            except (BagWriterError, RecorderError, OSError) as exc:
+            except OSError as exc:
+                # the message was in the chunk whose flush failed: the close at the fault writes it
+                self._fail(exc, 0)
+                ok = self._closed_at_fault
+                if not ok:
+                    with self._lock:
+                        self._dropped += 1
+            except (BagWriterError, RecorderError) as exc:
                 self._fail(exc, 1)
         with self._lock:
             self._queued -= 1

@@ -296,6 +296,10 @@ class SupervisorNode(Node):
         elif self.start_mode != "settle" and self.motor is None:
             # the twin holds time still, publishing nothing, until /twin/settle; the robot publishes at once
             self._waiting_message = "waiting for motor states"
+        elif self.start_mode != "settle" and self.status is None:
+            # a service can be discovered before a topic: start only once the liveness watch can see the
+            # controller, or a loaded machine ends the trial "no controller status" before it began
+            self._waiting_message = "waiting for controller status"
         elif self.start_mode == "settle" and not self.cli_settle.service_is_ready():
             self._waiting_message = "waiting for the twin's /twin/settle service"
         else:

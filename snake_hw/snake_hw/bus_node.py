@@ -98,6 +98,7 @@ class BusNode(LifecycleNode):
         self.last_levels: dict[str, tuple[int, str]] = {}
         self.last_verdict = ""
         self.hold_now = False
+        self.hold_retry: set[str] = set()
         self.next_reopen = 0.0
         self.publisher_count = -1
         self.create_timer(1.0 / self.rate, self._on_timer)
@@ -318,11 +319,12 @@ class BusNode(LifecycleNode):
         with self.lock:
             due = self.guard.hold_all() if self.hold_now else self.guard.due(self.now())
             self.hold_now = False
+            due = sorted({*due, *(n for n in self.hold_retry if n in self.guard.held)})
             for name in due:
                 self.pending.pop(name, None)
         if due:
             try:
-                self.bus.hold(due)
+                self.hold_retry = set(self.bus.hold(due))  # a servo that missed it is held at the next cycle
             except BusError as exc:
                 self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
 

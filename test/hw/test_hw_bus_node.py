@@ -251,7 +251,8 @@ def test_a_silent_commander_leaves_position_hold_within_the_timeout(listener, st
     held = listener.wait_for(lambda: stamps(3, current[0]), 5.0)
     assert held, "still in current mode"
     held_after = held[0] - current[0]  # on the bus node's clock, from the first reading in current mode
-    assert s2.torque and s2.table[ct.BUS_WATCHDOG] == 5
+    assert listener.wait_for(lambda: s2.torque, 3.0), "held limp, not in position hold"
+    assert s2.table[ct.BUS_WATCHDOG] == 5
     assert abs(s2.get(ct.GOAL_POSITION, 4, signed=True) - s2.position) < 40  # held where it was, not at 0
     loop = listener.wait_for(
         lambda: [

@@ -877,29 +877,37 @@ class DynamixelBus:
                 self._torque(s, s.torque_wanted)
 
     def hold(self, names: Sequence[str] = ()) -> list[str]:
-        """Position hold at the present angle (all joints when empty); the wheel stops. Returns what was held.
+        """Position hold at the present angle (all joints when empty); the wheel stops. Returns what failed.
 
         A current-mode joint switches to position mode first: holding never means keeping a current.
-        Goals are written at once (not at the next cycle), so a hold reaches the servos even if no cycle follows.
+        Goals are written at once (not at the next cycle), so a hold reaches the servos even if no cycle
+        follows. A servo that did not answer is returned for the caller to try again; the others go on.
         """
         servos = [self._servo(n) for n in names] if names else self.servos
-        done = []
-        try:
-            for s in servos:
+        failed = []
+        for s in servos:
+            try:
                 if s.role == ROLE_WHEEL:
                     s.goal_velocity = 0.0
                     self._write(s, ct.GOAL_VELOCITY, 4, 0)  # Goal Velocity, addr 104
-                elif s.mode != MODE_POSITION:
+                    continue
+                if s.mode != MODE_POSITION:
                     self.set_mode([s.name], MODE_POSITION)  # goal = present angle, torque restored
                 else:
                     angle = s.position if s.valid else self._present_angle(s)
                     s.goal_position = self._clamp_position(s, angle)
                     self._write(s, ct.GOAL_POSITION, 4, s.joint.ticks(s.goal_position))  # Goal Position, addr 116
-                done.append(s.name)
-        except SERIAL_ERRORS as exc:
-            self._drop_port()
-            raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
-        return done
+                if s.torque_wanted and not s.torque and not s.hardware_error:
+                    self._torque(s, True)  # a switch cut short left it limp: hold it, from goal = present
+            except BusError as exc:
+                if not self.is_open:
+                    raise
+                s.last_problem = f"{s.label()}: hold not applied yet ({exc})"
+                failed.append(s.name)
+            except SERIAL_ERRORS as exc:
+                self._drop_port()
+                raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
+        return failed
 
     def faults(self) -> list[tuple[str, str]]:
         """(code, message) of every fault that must end a trial (docs/safety.md), worst first."""

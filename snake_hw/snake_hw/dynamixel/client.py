@@ -475,7 +475,7 @@ class DynamixelBus:
         gap = start - self._last_cycle
         self._last_cycle = start
         try:
-            if gap > 0.8 * self.cfg.bus_watchdog:
+            if gap > 0.5 * self.cfg.bus_watchdog:
                 # this host was silent about as long as the Bus Watchdog: the servos may have stopped (addr 98
                 # reads -1 and goals are read-only); clear and re-arm so the fresh goals of this cycle act
                 self._rearm_watchdogs()
@@ -659,14 +659,29 @@ class DynamixelBus:
         if now - self._last_housekeeping < self.cfg.housekeeping_period:
             return
         self._last_housekeeping = now
+        for sid, data in self._sync_read_bytes(ct.PRESENT_INPUT_VOLTAGE, 3).items():
+            s = next(x for x in self.readable if x.id == sid)
+            s.voltage = (data[0] | data[1] << 8) * ct.VOLT_PER_UNIT  # Present Input Voltage, addr 144
+            s.temperature = float(data[2])  # Present Temperature, addr 146
+        # Bus Watchdog, addr 98: a servo that tripped (-1) while this host was slow stopped and refuses goals
+        watchdogs = self._sync_read_bytes(ct.BUS_WATCHDOG, 1)
+        tripped = [x for x in self.readable if watchdogs.get(x.id) == b"\xff"]
+        if tripped:
+            self._rearm_watchdogs()
+            self.stats.watchdog_rearms += 1
+            self.stats.events.append(f"Bus Watchdog had tripped in {', '.join(x.label() for x in tripped)}: re-armed")
+
+    def _sync_read_bytes(self, address: int, length: int) -> dict[int, bytes]:
+        """One Sync Read of ``length`` bytes at ``address`` from every readable servo: {id: data} of those that answered."""
         port = self._need_port()
-        group = GroupSyncRead(port, self.ph, ct.PRESENT_INPUT_VOLTAGE, 3)
+        group = GroupSyncRead(port, self.ph, address, length)
         for s in self.readable:
             group.addParam(s.id)
         self.stats.transactions += 1
         if group.txPacket() != COMM_SUCCESS:
-            return
+            return {}
         pending = {s.id for s in self.readable}
+        found: dict[int, bytes] = {}
         hard_stop = time.monotonic() + 0.05
         while pending and time.monotonic() < hard_stop:
             packet, result = self.ph.rxPacket(port, False)
@@ -675,11 +690,10 @@ class DynamixelBus:
                     break
                 continue
             sid = packet[4]
-            if sid in pending and len(packet) >= 14:
+            if sid in pending and len(packet) >= 11 + length:
                 pending.discard(sid)
-                s = next(x for x in self.readable if x.id == sid)
-                s.voltage = (packet[9] | packet[10] << 8) * ct.VOLT_PER_UNIT  # Present Input Voltage, addr 144
-                s.temperature = float(packet[11])  # Present Temperature, addr 146
+                found[sid] = bytes(packet[9 : 9 + length])
+        return found
 
     def _read_block(self, s: Servo, address: int, length: int) -> bytes:
         port = self._need_port()

@@ -168,24 +168,25 @@ class DynamixelChain(EmulatedDevice):
             data = self.device.read(0.002)
             now = time.monotonic()
             with self.lock:
+                # packets first: what waited in the pty while this thread was starved arrived in time, and a
+                # servo's watchdog (addr 98) counts from the packets it got, not from this thread's schedule
+                if data:
+                    buffer += data
+                    while (raw := take_packet(buffer)) is not None:
+                        try:
+                            packet = decode(raw)
+                        except ProtocolError:
+                            self.counts["bad_packet"] += 1  # a servo ignores a packet whose CRC fails
+                            continue
+                        try:
+                            self._handle(packet, now)
+                        except PtyError:
+                            break
+                elif not self.device.plugged:
+                    buffer.clear()
                 for s in self.servos.values():
                     s.step(now - last, now)
                 last = now
-                if not data:
-                    if not self.device.plugged:
-                        buffer.clear()
-                    continue
-                buffer += data
-                while (raw := take_packet(buffer)) is not None:
-                    try:
-                        packet = decode(raw)
-                    except ProtocolError:
-                        self.counts["bad_packet"] += 1  # a servo ignores a packet whose CRC fails
-                        continue
-                    try:
-                        self._handle(packet, now)
-                    except PtyError:
-                        break
 
     def _send(self, data: bytes) -> None:
         if self.garbage_next:

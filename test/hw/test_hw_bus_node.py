@@ -228,7 +228,7 @@ def test_missing_servo_at_start_is_named_and_retried(listener, start_node, chain
 
 def test_a_silent_commander_leaves_position_hold_within_the_timeout(listener, start_node, chain, config_copy) -> None:
     """Item 2 of issue 10: a current goal lives command_timeout (100 ms), then position hold at the present angle."""
-    bus = _bus(start_node, chain, config_copy)
+    _bus(start_node, chain, config_copy)
     assert _valid_state(listener)
     s2 = chain.servo(PITCH[1])
     t0 = time.monotonic()
@@ -252,9 +252,7 @@ def test_a_silent_commander_leaves_position_hold_within_the_timeout(listener, st
     held = listener.wait_for(lambda: stamps(3, current[0]), 5.0)
     assert held, "still in current mode"
     held_after = held[0] - current[0]  # on the bus node's clock, from the first reading in current mode
-    ok = listener.wait_for(lambda: s2.torque, 3.0)
-    Path("/tmp/safety_bus.log").write_text(bus.stop())
-    assert ok, (s2.table[ct.BUS_WATCHDOG], s2.table[ct.OPERATING_MODE])
+    assert listener.wait_for(lambda: s2.torque, 3.0), "held limp, not in position hold"
     assert listener.wait_for(lambda: s2.table[ct.BUS_WATCHDOG] == 5, 3.0)
     assert abs(s2.get(ct.GOAL_POSITION, 4, signed=True) - s2.position) < 40  # held where it was, not at 0
     loop = listener.wait_for(

@@ -333,9 +333,18 @@ class DynamixelBus:
         for s in self.servos:
             if s.torque_wanted:
                 self._torque(s, True)
+        # armed whatever the torque: it only watches while torque is on (e-manual, addr 98), and then always
+        self._arm_all()
+
+    def _arm_all(self) -> None:
+        """Bus Watchdog (addr 98) of every servo armed in one Sync Write, then checked; a servo that missed it
+        is armed on its own (a verified write)."""
+        self._rearm_watchdogs()
+        steps = max(1, min(round(self.cfg.bus_watchdog / ct.WATCHDOG_STEP), 127))
+        armed = self._sync_read_bytes(ct.BUS_WATCHDOG, 1)
         for s in self.servos:
-            # armed whatever the torque: it only watches while torque is on (e-manual, addr 98), and then always
-            self._arm_watchdog(s)
+            if s.role == ROLE_WHEEL or armed.get(s.id) != bytes([steps]):
+                self._arm_watchdog(s)  # the wheel is not in the Sync Read: write and check it alone
 
     def activate(self) -> None:
         """Torque on where ``torque_on_start``, from goals = present angles, the watchdog freshly armed."""
@@ -352,7 +361,8 @@ class DynamixelBus:
                 s.torque_wanted = self.cfg.torque_on_start
                 if s.torque_wanted:
                     self._torque(s, True)
-                self._arm_watchdog(s)
+            # all at once: armed one by one, the first would starve while the others are set up, and trip
+            self._arm_all()
         except SERIAL_ERRORS as exc:
             self._drop_port()
             raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc

@@ -394,22 +394,22 @@ class BusNode(LifecycleNode):
 
     # ------------------------------------------------------------------ diagnostics
 
-    def fault(self) -> tuple[str, str]:
-        """The fault that must end a trial now (code, message), or ('', '')."""
+    def fault(self) -> tuple[str, str, int]:
+        """The fault of the moment (code, message, level 2 ERROR: the trial must end, 1 WARN), or ('', '', 0)."""
         if self.bus_problem:
-            return self.bus_fault or FAULT_PORT_LOST, self.bus_problem
+            return self.bus_fault or FAULT_PORT_LOST, self.bus_problem, 2
         if not self.active.is_set():
-            return "", ""
+            return "", "", 0
         faults = self.bus.faults()
         if faults:
-            return faults[0]
+            return (*faults[0], 2)
         with self.lock:
-            verdict = self.guard.verdict()
-        return verdict.fault, verdict.message
+            verdict = self.guard.verdict(self.now())
+        return verdict.fault, verdict.message, (2 if verdict.error else 1) if verdict.fault else 0
 
     def _statuses(self) -> list[DiagnosticStatus]:
-        code, problem = self.fault()
-        out = [self._loop_status(code, problem)]
+        code, problem, fault_level = self.fault()
+        out = [self._loop_status(code, problem, fault_level)]
         for s, servo_level, servo_message in self.bus.problems():
             values = {
                 "id": s.id,
@@ -430,7 +430,7 @@ class BusNode(LifecycleNode):
             else:
                 level, message = servo_level, servo_message
             if level == 2:
-                values["fault"] = self._servo_fault(s.id, s.hardware_error, code)
+                values["fault"] = self._servo_fault(s.id, s.hardware_error, code if fault_level == 2 else "")
             out.append(
                 DiagnosticStatus(
                     level=LEVELS[level],
@@ -450,7 +450,7 @@ class BusNode(LifecycleNode):
             return f"hardware_error:{sid}"
         return bus_fault if bus_fault and not bus_fault.startswith("overload") else f"servo_silent:{sid}"
 
-    def _loop_status(self, code: str, problem: str) -> DiagnosticStatus:
+    def _loop_status(self, code: str, problem: str, fault_level: int) -> DiagnosticStatus:
         starts = list(self.cycle_starts)
         periods = [b - a for a, b in itertools.pairwise(starts)][-100:]
         rate = 1.0 / statistics.fmean(periods) if periods else 0.0
@@ -484,7 +484,7 @@ class BusNode(LifecycleNode):
             loop["refused_commands"] = self.guard.refused
             loop["held_joints"] = ",".join(sorted(self.guard.held))
         if code:
-            level, message = 2, problem
+            level, message = fault_level, problem
             loop["fault"] = code
         elif self.command_problem:
             level, message = 1, f"last command rejected: {self.command_problem}"
@@ -515,7 +515,8 @@ class BusNode(LifecycleNode):
             for s, level, _msg in self.bus.problems()
         )
         with self.lock:
-            verdict = self.guard.verdict().fault
+            v = self.guard.verdict(self.now())
+            verdict = f"{v.fault}:{v.error}"
         if verdict != self.last_verdict:
             self.last_verdict = verdict
             changed = True

@@ -10,6 +10,9 @@ from dataclasses import dataclass, field
 from snake_core.signals import JointCommand
 
 FAULT_TIMEOUT = "command_timeout"
+# A timeout is reported WARN at once (the joints are already held) and ERROR, ending the trial, once it has
+# lasted this long: a commander that died is then named by whoever saw it die, a hung one by this guard.
+ERROR_AFTER = 1.0  # s of the node's clock
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the rmw graph says of a writer whose participant is not yet discovered
 FAULT_FOREIGN = "foreign_commander"
 
@@ -31,6 +34,7 @@ class GuardVerdict:
     fault: str = ""  # "", command_timeout or foreign_commander
     message: str = ""
     held: tuple[str, ...] = ()
+    error: bool = False  # ERROR (the trial must end) rather than WARN
 
 
 @dataclass
@@ -53,6 +57,7 @@ class CommandGuard:
     refused: int = 0
     timeouts: int = 0
     timed_out_at: float = -math.inf
+    held_since: float = math.inf  # node time the current run of held joints began
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timeout) and self.timeout > 0.0):
@@ -84,18 +89,22 @@ class CommandGuard:
 
     def accept(self, cmd: JointCommand, now: float) -> bool:
         """Take a command's joints as fresh at ``now``; False (and counted) when commands are refused."""
-        if self.foreign:
+        if self.foreign or self.unknown:  # an unnamed new publisher may be anyone: wait for its name
             self.refused += 1
             return False
         for name in cmd.name:
             self.fresh[name] = now
             self.held.discard(name)
+        if not self.held:
+            self.held_since = math.inf
         return True
 
     def due(self, now: float) -> list[str]:
         """Joints whose goal just outlived the timeout: the caller holds them (each is returned once)."""
         late = [n for n, t in self.fresh.items() if n not in self.held and now - t > self.timeout]
         if late:
+            if not self.held:
+                self.held_since = now
             self.held.update(late)
             self.timeouts += 1
             self.timed_out_at = now
@@ -107,14 +116,15 @@ class CommandGuard:
         self.held.update(late)
         return late
 
-    def verdict(self) -> GuardVerdict:
+    def verdict(self, now: float = math.inf) -> GuardVerdict:
+        """The guard's fault for /diagnostics; a foreign commander is WARN (the supervisor names the conflict)."""
         if self.foreign:
             return GuardVerdict(FAULT_FOREIGN, self.foreign, tuple(sorted(self.held)))
         if self.held:
             names = sorted(self.held)
             shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
             message = f"no command for {self.timeout * 1000:.0f} ms: {shown} in position hold at the present angle"
-            return GuardVerdict(FAULT_TIMEOUT, message, tuple(names))
+            return GuardVerdict(FAULT_TIMEOUT, message, tuple(names), error=now - self.held_since >= ERROR_AFTER)
         return GuardVerdict()
 
     def reset(self) -> None:

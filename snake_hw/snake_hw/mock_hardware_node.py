@@ -170,7 +170,8 @@ class MockHardware:
         due = self.guard.due(self.twin.time)
         if due:
             self.hold(due)
-        verdict = self.guard.verdict().fault
+        v = self.guard.verdict(self.twin.time)
+        verdict = f"{v.fault}:{v.error}"
         if verdict != self.last_verdict:
             self.last_verdict = verdict
             self.publish_diagnostics()

@@ -24,6 +24,8 @@ def test_a_goal_lives_the_timeout_then_its_joint_is_held_once() -> None:
     assert guard.due(1.1001) == ["pitch_1"]
     assert guard.due(1.12) == []  # held already: not returned twice
     assert guard.due(1.16) == ["pitch_2"]
+    assert not guard.verdict(now=1.5).error  # WARN first: the joints are held already
+    assert guard.verdict(now=2.11).error  # ERROR once held for ERROR_AFTER (1 s from 1.1001)
     verdict = guard.verdict()
     assert verdict.fault == "command_timeout" and verdict.held == ("pitch_1", "pitch_2")
     assert "position hold" in verdict.message and "100 ms" in verdict.message
@@ -48,7 +50,7 @@ def test_only_the_named_commanders_may_command() -> None:
     assert "2 nodes named /controller" in guard.check_publishers(["/controller", "/controller"])
     # a writer whose node is not discovered yet is judged later, not refused
     assert guard.check_publishers(["/controller", "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]) == ""
-    assert guard.unknown
+    assert guard.unknown and not guard.accept(_cmd("pitch_1"), now=0.9)  # refused until it has a name
     assert guard.check_publishers(["/controller"]) == "" and guard.accept(_cmd("pitch_1"), now=1.0)
 
 

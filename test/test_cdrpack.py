@@ -29,6 +29,7 @@ TYPES = {
     "WheelTracking": "snake_msgs/msg/WheelTracking",
     "ControllerStatus": "snake_msgs/msg/ControllerStatus",
     "TrialStatus": "snake_msgs/msg/TrialStatus",
+    "Clock": "rosgraph_msgs/msg/Clock",
 }
 
 
@@ -145,3 +146,10 @@ def test_statuses_pack_like_rclpy() -> None:
     status = _Status(3, "success", "head wheel past the finish line", 33.25, 0.512, 2)
     args = (40.01, "P+BC(A)_iii_s0003", "P+BC(A)", "iii", status)
     _same(cdrpack.trial_status(*args), msgconv.trial_status_to_msg(*args), TYPES["TrialStatus"])
+
+
+def test_clock_packs_like_rclpy() -> None:
+    from rosgraph_msgs.msg import Clock
+
+    for t in (0.0, 3.01, 1234.56789, 1e-9):
+        _same(cdrpack.clock(t), Clock(clock=msgconv.to_time(t)), TYPES["Clock"])

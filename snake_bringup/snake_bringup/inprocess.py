@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
 
 from snake_bringup.engine import (
     Action,
@@ -221,7 +220,7 @@ class InProcessTrial:
         twin = self.twin
         twin.step(self.dt)
         t = twin.time
-        self.rec.write(topics.CLOCK, Clock(clock=msgconv.to_time(t)), t)
+        self.rec.pack(topics.CLOCK, cdrpack.clock, t, t)
         self.drain(twin.read())
         if t >= self.next_diagnostics:
             self.next_diagnostics = t + DIAGNOSTICS_PERIOD

@@ -135,6 +135,12 @@ def _names(names: Iterable[str]) -> tuple[str, ...]:
     return names if isinstance(names, tuple) else tuple(names)
 
 
+def clock(t: float) -> bytes:
+    """rosgraph_msgs/msg/Clock of Clock(clock=msgconv.to_time(t)): the header and one stamp."""
+    ns = round(t * 1e9)
+    return ENCAPSULATION + _STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
 def motor_states(r: MotorReadings) -> bytes:
     """snake_msgs/msg/MotorStates of msgconv.motor_states_to_msg(r)."""
     w = Writer()

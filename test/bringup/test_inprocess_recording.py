@@ -29,6 +29,7 @@ def test_a_recorded_trial_moves_bitwise_as_an_unrecorded_one(tmp_path: Path, mon
         monkeypatch.setattr(cdrpack, name, refuse)
     monkeypatch.setattr(cdrpack, "controller_status", refuse)
     monkeypatch.setattr(cdrpack, "trial_status", refuse)
+    monkeypatch.setattr(cdrpack, "clock", refuse)
     bare = _run(tmp_path / "bare", False)
     assert not bare.rec.counts
     a, b = recorded.twin.data, bare.twin.data

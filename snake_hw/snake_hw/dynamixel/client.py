@@ -33,6 +33,7 @@ from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.protocol import ERROR_ALERT, ProtocolError, decode_fast_sync_status, signed, u16, u32
 
 STARTUP_SLACK_MS = 20.0
+SILENT_AFTER = 0.25  # s without an answer before a servo counts as silent (an ERROR: the trial ends)
 ROLE_PITCH = "pitch"
 ROLE_YAW = "yaw"
 ROLE_WHEEL = "wheel"
@@ -765,6 +766,8 @@ class DynamixelBus:
             s = self.by_name[name]
             if int(mode) != s.mode:
                 self.set_mode([name], int(mode))
+            elif s.torque_wanted and not s.torque and not s.hardware_error and s.role != ROLE_WHEEL:
+                self._torque(s, True)  # a mode switch cut short by a missed reply left it limp
             value = float(goal)
             if s.mode == MODE_POSITION:
                 s.goal_position = self._clamp_position(s, value)
@@ -877,7 +880,7 @@ class DynamixelBus:
             elif s.error & ERROR_ALERT:
                 out.append((s, 2, "alert bit set in the status packet"))
             elif not s.valid:
-                out.append((s, 2 if s.misses > 2 else 1, s.last_problem or "no reading yet"))
+                out.append((s, 2 if self._silent(s) else 1, s.last_problem or "no reading yet"))
             else:
                 out.append((s, 0, f"{MODE_NAMES[s.mode]} mode, torque {'on' if s.torque else 'off'}"))
         return out
@@ -933,6 +936,11 @@ class DynamixelBus:
                 raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
         return failed
 
+    def _silent(self, s: Servo) -> bool:
+        """Silent, not just late: more than 2 cycles missed and nothing heard for SILENT_AFTER (a stalled host
+        or a starved emulator misses cycles, not a quarter second)."""
+        return not s.valid and s.misses > 2 and time.monotonic() - s.last_seen > SILENT_AFTER
+
     def faults(self) -> list[tuple[str, str]]:
         """(code, message) of every fault that must end a trial (docs/safety.md), worst first."""
         out: list[tuple[str, str]] = []
@@ -953,7 +961,7 @@ class DynamixelBus:
                     + ", ".join(f"{s.label()} {ct.describe_hardware_error(s.hardware_error)}" for s in other),
                 )
             )
-        silent = [s.id for s in self.readable if not s.valid and s.misses > 2]
+        silent = [s.id for s in self.readable if self._silent(s)]
         if silent and self.is_open:
             code = silence_fault(silent, [s.id for s in self.readable])
             if code.startswith("chain_break"):

@@ -1,0 +1,107 @@
+"""Issue 12 item 3: the bus node and the bridge as lifecycle nodes, driven through their ROS services."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from snake_core.config import load_config
+from snake_hw.dynamixel import control_table as ct
+from snake_hw.emulators.arduino import ArduinoBoard
+from snake_hw.emulators.dynamixel_chain import DynamixelChain
+
+pytestmark = pytest.mark.ros
+
+CFG = load_config()
+PITCH = list(CFG.motors.pitch_ids)
+
+
+def _transition(listener: Any, node: str, label: str) -> Any:
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    ids = {
+        "configure": Transition.TRANSITION_CONFIGURE,
+        "activate": Transition.TRANSITION_ACTIVATE,
+        "deactivate": Transition.TRANSITION_DEACTIVATE,
+        "cleanup": Transition.TRANSITION_CLEANUP,
+    }
+    req = ChangeState.Request()
+    req.transition.id = ids[label]
+    return listener.call(ChangeState, f"/{node}/change_state", req, timeout=30.0)
+
+
+def _state(listener: Any, node: str) -> str:
+    from lifecycle_msgs.srv import GetState
+
+    return str(listener.call(GetState, f"/{node}/get_state", GetState.Request()).current_state.label)
+
+
+def test_bus_node_lifecycle_against_the_emulated_chain(listener, start_node, tmp_path: Path, config_copy) -> None:
+    chain = DynamixelChain.for_config(tmp_path / "ttyDXL", [*PITCH, *CFG.motors.yaw_ids], CFG.motors.active_wheel_id)
+    with chain:
+        params = {"port": str(chain.path), "config_dir": str(config_copy), "autostart": "false"}
+        node = start_node("dynamixel_bus_node", params)
+        assert _state(listener, "dynamixel_bus") == "unconfigured"
+        assert not listener.get("/motor_states")
+        # configure: port opened, every servo pinged and configured, torque still off, watchdog armed
+        assert _transition(listener, "dynamixel_bus", "configure").success
+        assert _state(listener, "dynamixel_bus") == "inactive"
+        s1 = chain.servo(PITCH[0])
+        assert not any(chain.servo(i).torque for i in PITCH)
+        assert s1.table[ct.RETURN_DELAY_TIME] == 0 and s1.table[ct.BUS_WATCHDOG] == 5
+        # activate: torque on from goal = present, /motor_states streaming
+        t = time.monotonic()
+        assert _transition(listener, "dynamixel_bus", "activate").success
+        assert all(chain.servo(i).torque for i in PITCH)
+        assert listener.wait_for(lambda: [m for m in listener.get("/motor_states", t) if all(m.valid)], 10.0)
+        # deactivate: the safe state (hold at the present angle, watchdog armed), streaming stops
+        assert _transition(listener, "dynamixel_bus", "deactivate").success
+        assert _state(listener, "dynamixel_bus") == "inactive"
+        assert s1.torque and abs(s1.get(ct.GOAL_POSITION, 4, signed=True) - s1.position) < 3
+        time.sleep(0.5)
+        t = time.monotonic()
+        time.sleep(0.5)
+        assert not listener.get("/motor_states", t)
+        assert s1.table[ct.BUS_WATCHDOG] in (5, 0xFF)  # armed; tripped once the node fell silent
+        # cleanup closes the port: configure works again afterwards
+        assert _transition(listener, "dynamixel_bus", "cleanup").success
+        assert _transition(listener, "dynamixel_bus", "configure").success
+        node.stop()
+
+
+def test_a_failed_configure_names_the_missing_device(listener, start_node, tmp_path: Path, config_copy) -> None:
+    missing = tmp_path / "no-such-tty"
+    start_node("dynamixel_bus_node", {"port": str(missing), "config_dir": str(config_copy), "autostart": "false"})
+    answer = _transition(listener, "dynamixel_bus", "configure")
+    assert not answer.success
+    assert _state(listener, "dynamixel_bus") == "unconfigured"
+    loop = listener.wait_for(
+        lambda: [
+            s
+            for s in listener.statuses("dynamixel_bus: loop")
+            if s.level == b"\x02" and str(missing) in s.message and "cannot open" in s.message
+        ],
+        5.0,
+    )
+    assert loop, [s.message for s in listener.statuses("dynamixel_bus: loop")][-3:]
+    assert {kv.key: kv.value for kv in loop[-1].values}["fault"] == "port_lost"
+
+
+def test_bridge_lifecycle(listener, start_node, tmp_path: Path, config_copy) -> None:
+    fits = [(s.k, s.b) for s in load_config().fsr_calibration.sensors]
+    board = ArduinoBoard(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m)
+    with board:
+        params = {"port": str(board.path), "config_dir": str(config_copy), "autostart": "false"}
+        start_node("fsr_imu_bridge_node", params)
+        assert _state(listener, "fsr_imu_bridge") == "unconfigured"
+        assert _transition(listener, "fsr_imu_bridge", "configure").success  # the board's first line came
+        t = time.monotonic()
+        time.sleep(0.5)
+        assert not listener.get("/contact_forces", t)  # inactive: nothing published
+        assert _transition(listener, "fsr_imu_bridge", "activate").success
+        assert listener.wait_for(lambda: listener.get("/contact_forces", t), 5.0)
+        assert _transition(listener, "fsr_imu_bridge", "deactivate").success

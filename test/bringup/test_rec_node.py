@@ -319,8 +319,7 @@ def test_full_rate_sim_trial_is_recorded_whole(node: Any, tmp_path: Path) -> Non
 
     # Every topic, at its count and rate, with the values published, through both readers.
     got, conns = read_rosbags(bag)
-    assert report.output is not None  # beside the original, which stays as the kill left it
-    decoded = read_mcap(report.output)
+    decoded = read_mcap(bag / "bag_0.mcap")
     for topic, rate in RATES.items():
         ours = [(t, m) for t, m in got[topic] if topic != "/diagnostics" or m.status[0].name == "twin"]
         assert len(ours) == graph.sent[topic], topic

@@ -7,8 +7,9 @@ PY := $(CURDIR)/$(VENV)/bin/python
 STAMPS := $(VENV)/.stamps
 PACKAGES := snake_core snake_ros snake_hw snake_controllers snake_analysis snake_bringup
 MSG_SOURCES := snake_msgs/CMakeLists.txt snake_msgs/package.xml $(wildcard snake_msgs/msg/*.msg snake_msgs/srv/*.srv)
+# Interfaces the PyPI wheels lack (tools/ros_vendor/README.md): built into the venv only, never by colcon.
+VENDOR_SOURCES := $(wildcard tools/ros_vendor/tf2_msgs/CMakeLists.txt tools/ros_vendor/tf2_msgs/package.xml tools/ros_vendor/tf2_msgs/msg/*.msg)
 PKG_SOURCES := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
-COLCON_PATHS := . snake_msgs $(PACKAGES)
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 .PHONY: all setup test demo bench lint typecheck pytest colcon-check lock clean firmware
@@ -30,15 +31,24 @@ $(STAMPS)/cmake-fixed: $(STAMPS)/deps tools/fix_ros_cmake.py
 	$(PY) tools/fix_ros_cmake.py
 	@touch $@
 
-# snake_msgs is built with CMake straight into the venv prefix, so `import snake_msgs.msg` needs no sourcing.
-$(STAMPS)/msgs: $(STAMPS)/cmake-fixed $(MSG_SOURCES)
-	@rm -rf build/snake_msgs && mkdir -p build
+# snake_msgs (and the vendored interfaces) are built with CMake straight into the venv prefix, so
+# `import snake_msgs.msg` needs no sourcing.
+define build_interfaces
+	@rm -rf build/$(1) && mkdir -p build && touch build/COLCON_IGNORE
 	AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV) \
-	  cmake -S snake_msgs -B build/snake_msgs -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(VENV) \
-	  -DPython3_EXECUTABLE=$(PY) -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release > build/snake_msgs.log 2>&1 \
-	  || (cat build/snake_msgs.log; exit 1)
-	cmake --build build/snake_msgs -j2 >> build/snake_msgs.log 2>&1 || (tail -50 build/snake_msgs.log; exit 1)
-	cmake --install build/snake_msgs >> build/snake_msgs.log 2>&1 || (tail -50 build/snake_msgs.log; exit 1)
+	  cmake -S $(2) -B build/$(1) -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(VENV) \
+	  -DPython3_EXECUTABLE=$(PY) -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release > build/$(1).log 2>&1 \
+	  || (cat build/$(1).log; exit 1)
+	cmake --build build/$(1) -j2 >> build/$(1).log 2>&1 || (tail -50 build/$(1).log; exit 1)
+	cmake --install build/$(1) >> build/$(1).log 2>&1 || (tail -50 build/$(1).log; exit 1)
+endef
+
+$(STAMPS)/vendor-msgs: $(STAMPS)/cmake-fixed $(VENDOR_SOURCES)
+	$(call build_interfaces,tf2_msgs,tools/ros_vendor/tf2_msgs)
+	@touch $@
+
+$(STAMPS)/msgs: $(STAMPS)/vendor-msgs $(MSG_SOURCES)
+	$(call build_interfaces,snake_msgs,snake_msgs)
 	@touch $@
 
 $(STAMPS)/packages: $(STAMPS)/msgs $(PKG_SOURCES) $(wildcard config/*.yaml)
@@ -60,15 +70,15 @@ firmware:
 pytest: setup firmware
 	$(VENV)/bin/pytest
 
-# The README's colcon build, in a scratch workspace: a broken package.xml or setup.py fails here.
+# A stock workspace: the repository copied to build/ws/src/snake, then plain `colcon list` (every
+# package found, no --base-paths) and `colcon build` there, as a ROS user runs them
+# (tools/colcon_workspace.py); then the install space and each package.xml's declared imports.
 colcon-check: setup
-	@mkdir -p build/colcon
-	cd build/colcon && AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH \
-	  colcon --log-base log build --base-paths $(addprefix $(CURDIR)/,$(COLCON_PATHS)) \
-	  --build-base build --install-base install --cmake-args -DPython3_EXECUTABLE=$(PY) -DBUILD_TESTING=OFF \
-	  --event-handlers console_cohesion- summary+ > colcon.log 2>&1 || (tail -60 colcon.log; exit 1)
-	@tail -3 build/colcon/colcon.log
-	$(PY) tools/check_colcon_install.py build/colcon/install
+	@mkdir -p build && touch build/COLCON_IGNORE
+	AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH \
+	  $(PY) tools/colcon_workspace.py build/ws
+	$(PY) tools/check_colcon_install.py build/ws/install
+	$(PY) tools/check_package_deps.py
 
 test: lint typecheck colcon-check pytest
 

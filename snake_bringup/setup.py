@@ -27,6 +27,7 @@ setup(
             "snake = snake_bringup.cli:main",
             "recorder_node = snake_bringup.recorder_node:main",
             "supervisor_node = snake_bringup.supervisor_node:main",
+            "robot_state_node = snake_bringup.robot_state_node:main",
         ],
         "snake.commands": [
             "config = snake_bringup.commands.config",

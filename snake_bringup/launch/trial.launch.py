@@ -18,6 +18,7 @@ from launch_ros.actions import Node
 
 from snake_bringup.launcher import TrialPlan
 from snake_core.config import load_config
+from snake_core.urdf import robot_urdf
 
 ARGS = {
     "controller": ("P+HC", "registered controller name"),
@@ -47,10 +48,22 @@ def _nodes(context):
         max_duration=float(arg["max_duration"]),
     )
     plan.claim_folder()  # a bag is never overwritten: a repeated trial gets a folder of its own
+    config = load_config(config_dir)
     actions = []
-    for spec in plan.nodes(load_config(config_dir)):
-        node = Node(package=spec.package, executable=spec.executable, output="screen", parameters=[spec.params])
-        actions.append(node)
+    for spec in plan.nodes(config):
+        params = dict(spec.params)
+        if spec.executable == "robot_state_node":
+            # a stock install has robot_state_publisher: it publishes the link frames from /joint_states
+            params["publish_links"] = False
+            actions.append(
+                Node(
+                    package="robot_state_publisher",
+                    executable="robot_state_publisher",
+                    output="screen",
+                    parameters=[{"robot_description": robot_urdf(config), "use_sim_time": params["use_sim_time"]}],
+                )
+            )
+        actions.append(Node(package=spec.package, executable=spec.executable, output="screen", parameters=[params]))
     supervisor = actions[-1]
     actions.append(
         RegisterEventHandler(

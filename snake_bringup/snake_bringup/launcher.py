@@ -132,6 +132,8 @@ class TrialPlan:
                     {**common, "output": str(self.trial_dir / "bag"), "metadata": json.dumps(metadata)},
                 )
             )
+        # robot_description, TF and markers (docs/interfaces.md): up before the hardware publishes
+        specs.append(NodeSpec("snake_bringup", "robot_state_node", dict(common)))
         if sim:
             specs.append(
                 NodeSpec(
@@ -292,6 +294,7 @@ class TrialLauncher:
         order += [r for r in self.running if r.spec.executable == "recorder_node"]
         order += [r for r in self.running if r.spec.package == "snake_controllers"]
         order += [r for r in self.running if r.spec.package == "snake_hw"]
+        order += [r for r in self.running if r not in order]  # the robot state publisher, last
         for r in order:
             if r.process.poll() is None:
                 r.process.send_signal(signal.SIGINT)

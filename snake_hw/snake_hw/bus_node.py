@@ -22,6 +22,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.utilities import ok
+from sensor_msgs.msg import JointState
 
 from snake_core.config import ConfigError, load_config
 from snake_core.signals import JointCommand
@@ -32,7 +33,7 @@ from snake_hw.node_params import ParamError, check_period, check_rate, check_tim
 from snake_msgs.msg import MotorCommand, MotorStates
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 from snake_ros import topics
-from snake_ros.msgconv import command_from_msg, header, motor_states_to_msg
+from snake_ros.msgconv import command_from_msg, header, joint_states_to_msg, motor_states_to_msg
 from snake_ros.node import EXIT_OK, EXIT_USAGE, Stop
 from snake_ros.node import run as run_node
 
@@ -76,8 +77,10 @@ class BusNode(LifecycleNode):
         self.rate = self._allowed_rate(rate or cfg.motors.rate)
         self.guard = CommandGuard(timeout or cfg.motors.command_timeout, commanders)
         self.state_pub = self.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
+        self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.DATA_QOS)
+        self.pitch_names = cfg.robot.pitch_names
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
-        self.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self._on_command, topics.SUB_QOS)
+        self.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self._on_command, topics.COMMAND_SUB_QOS)
         services = MutuallyExclusiveCallbackGroup()
         self.create_service(SetTorque, topics.SRV_SET_TORQUE, self._on_torque, callback_group=services)
         self.create_service(RebootMotors, topics.SRV_REBOOT, self._on_reboot, callback_group=services)
@@ -312,6 +315,7 @@ class BusNode(LifecycleNode):
             self._lost(str(exc), exc.fault or FAULT_PORT_LOST)
             return
         self.state_pub.publish(motor_states_to_msg(readings))
+        self.joint_pub.publish(joint_states_to_msg(readings, self.pitch_names))
         self._publish_on_change()
 
     def _guard_step(self) -> None:

@@ -15,7 +15,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from snake_core.config import ConfigError, SnakeConfig, load_config
@@ -121,13 +121,14 @@ class MockHardware:
         self.last_verdict = ""
         n = node
         self.pub_motor = n.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
+        self.pub_joints = n.create_publisher(JointState, topics.JOINT_STATES, topics.DATA_QOS)
         self.pub_contact = n.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
         self.pub_imu = n.create_publisher(Imu, topics.IMU, topics.DATA_QOS)
         self.pub_pitch = n.create_publisher(LinkPitches, topics.LINK_PITCHES, topics.DATA_QOS)
         self.pub_track = n.create_publisher(WheelTracking, topics.WHEEL_TRACKING, topics.DATA_QOS)
-        self.pub_diag = n.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
+        self.pub_diag = n.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.EVENT_QOS)
         self.pub_clock = n.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
-        n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.SUB_QOS)
+        n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.COMMAND_SUB_QOS)
         n.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.on_status, topics.SUB_QOS)
         n.create_service(SetTorque, topics.SRV_SET_TORQUE, self.on_set_torque)
         n.create_service(RebootMotors, topics.SRV_REBOOT, self.on_reboot)
@@ -248,6 +249,7 @@ class MockHardware:
         r = self.twin.read()
         for m in r.motors:
             self.pub_motor.publish(msgconv.motor_states_to_msg(m))
+            self.pub_joints.publish(msgconv.joint_states_to_msg(m, self.twin.pitch_names))
         for c in r.contacts:
             self.pub_contact.publish(msgconv.contact_to_msg(c))
         for i in r.imu:

@@ -8,11 +8,15 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import KeyValue
-from sensor_msgs.msg import Imu
-from std_msgs.msg import Header
+from geometry_msgs.msg import Point, TransformStamped
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import ColorRGBA, Header
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_core.kinematics import imu_pitch_from_quaternion
 from snake_core.signals import ContactReadings, ImuReading, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
+from snake_core.urdf import Transform
 from snake_msgs.msg import (
     ContactForces,
     ControllerStatus,
@@ -202,3 +206,113 @@ def diagnostic_from_msg(status: Any) -> tuple[str, int, str, str]:
     value = level[0] if isinstance(level, bytes) else int(level)
     fault = next((kv.value for kv in status.values if kv.key == "fault"), "")
     return str(status.name), int(value), str(status.message), str(fault)
+
+
+# ----- /joint_states, TF and markers (docs/interfaces.md, "Robot state") ------------------------------
+
+
+def joint_states_to_msg(r: MotorReadings, joints: tuple[str, ...]) -> JointState:
+    """sensor_msgs/JointState of the named joints that read validly (a silent servo is left out).
+
+    REP 103: each pitch joint turns about its link's +y (the robot's left), so the position is the
+    paper's theta_j and the effort its tau_j = k_tau * I_j unchanged (docs/conventions.md).
+    """
+    index = {n: i for i, n in enumerate(r.name)}
+    rows = [index[n] for n in joints if n in index and bool(r.valid[index[n]])]
+    return JointState(
+        header=header(r.stamp),
+        name=[r.name[i] for i in rows],
+        position=[float(r.position[i]) for i in rows],
+        velocity=[float(r.velocity[i]) for i in rows],
+        effort=[float(r.effort[i]) for i in rows],
+    )
+
+
+def joint_positions_from_msg(m: JointState) -> dict[str, float]:
+    return {str(n): float(p) for n, p in zip(m.name, m.position, strict=False) if math.isfinite(p)}
+
+
+def transform_to_msg(seconds: float, t: Transform) -> TransformStamped:
+    msg = TransformStamped(header=header(seconds, t.parent), child_frame_id=t.child)
+    msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = t.translation
+    r = msg.transform.rotation
+    r.x, r.y, r.z, r.w = t.rotation
+    return msg
+
+
+def tf_to_msg(seconds: float, transforms: list[Transform]) -> TFMessage:
+    return TFMessage(transforms=[transform_to_msg(seconds, t) for t in transforms])
+
+
+def tf_from_msg(m: TFMessage) -> list[tuple[float, Transform]]:
+    """(stamp, transform) of each entry of a /tf or /tf_static message."""
+    out = []
+    for ts in m.transforms:
+        tr, q = ts.transform.translation, ts.transform.rotation
+        out.append(
+            (
+                from_time(ts.header.stamp),
+                Transform(ts.header.frame_id, ts.child_frame_id, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)),
+            )
+        )
+    return out
+
+
+MARKER_NS_TERRAIN = "terrain"
+MARKER_NS_FORCE = "contact_force"
+MARKER_NS_PHASE = "trial_phase"
+FORCE_SCALE = 0.02  # m of arrow per newton: the 0.25 N target force of Eq. 3 draws 5 mm
+PHASES = {
+    TrialStatus.PHASE_IDLE: "idle",
+    TrialStatus.PHASE_CLIMBING: "climbing",
+    TrialStatus.PHASE_SETTLING: "settling",
+    TrialStatus.PHASE_RUNNING: "running",
+    TrialStatus.PHASE_ENDED: "ended",
+}
+
+
+def _rgba(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def terrain_marker(seconds: float, x: list[float], z: list[float], frame: str) -> Marker:
+    """The trackway's x-z profile as a line in the trackway frame (y = 0, the robot's plane)."""
+    m = Marker(header=header(seconds, frame), ns=MARKER_NS_TERRAIN, id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+    m.pose.orientation.w = 1.0
+    m.scale.x = 0.004
+    m.color = _rgba(0.35, 0.25, 0.15)
+    m.frame_locked = True
+    m.points = [Point(x=float(a), y=0.0, z=float(b)) for a, b in zip(x, z, strict=True)]
+    return m
+
+
+def force_markers(c: ContactReadings, wheel_frames: tuple[str, ...], radius: float) -> MarkerArray:
+    """One arrow per wheel at its contact point, along its link's normal, FORCE_SCALE m per N (S1.4)."""
+    markers = []
+    for k, frame in enumerate(wheel_frames):
+        f = float(c.force[k]) if k < len(c.force) else 0.0
+        m = Marker(header=header(c.stamp, frame), ns=MARKER_NS_FORCE, id=k, type=Marker.ARROW, action=Marker.ADD)
+        m.pose.orientation.w = 1.0
+        # the terrain pushes the wheel toward its link: from below the contact point up to it
+        length = FORCE_SCALE * max(f, 0.0) if math.isfinite(f) else 0.0
+        m.points = [Point(x=0.0, y=0.0, z=-radius - length), Point(x=0.0, y=0.0, z=-radius)]
+        m.scale.x, m.scale.y, m.scale.z = 0.004, 0.008, 0.008
+        m.color = _rgba(0.9, 0.1, 0.1) if f > 0 else _rgba(0.5, 0.5, 0.5, 0.0)
+        m.text = f"{f:.3f} N"
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+def phase_marker(s: TrialStatus, frame: str) -> Marker:
+    """The trial's phase (and outcome once ended) as text above the robot's head."""
+    m = Marker(header=s.header, ns=MARKER_NS_PHASE, id=0, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
+    m.header.frame_id = frame
+    m.pose.position.z = 0.25
+    m.pose.orientation.w = 1.0
+    m.scale.z = 0.04
+    m.color = _rgba(1.0, 1.0, 1.0)
+    text = f"{s.controller} case {s.case_name}: {PHASES.get(s.phase, str(s.phase))} {s.elapsed:.1f} s"
+    if s.outcome:
+        text += f" — {s.outcome}" + (f" ({s.reason})" if s.reason else "")
+    m.text = text
+    return m

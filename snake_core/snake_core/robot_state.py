@@ -1,0 +1,221 @@
+"""The robot's pose for TF: the base from tracked wheel centres and the joint angles, and a small TF buffer."""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from snake_core.kinematics import chain_points
+from snake_core.urdf import Transform, quat_mul
+
+FloatArray = NDArray[np.float64]
+Quat = tuple[float, float, float, float]
+Vec = tuple[float, float, float]
+
+
+class RobotStateError(Exception):
+    """Too few tracked points for a pose, or a frame the buffer cannot reach."""
+
+
+def tracked_chain_points(theta: ArrayLike, lengths: ArrayLike) -> FloatArray:
+    """The tracked points (wheels 1..10, then the active wheel) with the head at the origin and phi_0 = 0.
+
+    phi_k = phi_0 - sum_{j<=k} theta_j (theta_j = phi_{j-1} - phi_j, docs/conventions.md).
+    """
+    th = np.asarray(theta, dtype=float)
+    phi = np.concatenate([[0.0], -np.cumsum(th)])
+    points = chain_points((0.0, 0.0), phi, lengths)
+    # P_0..P_9 are wheels 1..10, P_10 is joint 10 (the untracked tail wheel), P_11 the active wheel
+    return np.vstack([points[:10], points[11:12]])
+
+
+def fit_base(theta: ArrayLike, lengths: ArrayLike, x: ArrayLike, z: ArrayLike) -> tuple[float, float, float]:
+    """Head wheel (x, z) and head pitch phi_0 that best lay the chain of ``theta`` on the tracked points.
+
+    Least squares over every finite tracked point (a planar rigid fit, closed form): with exact joint
+    angles it returns the true pose; with encoder-quantised ones it spreads their error over the body.
+    """
+    model = tracked_chain_points(theta, lengths)
+    seen = np.stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)], axis=1)
+    if seen.shape != model.shape:
+        raise RobotStateError(f"{seen.shape[0]} tracked points, expected {model.shape[0]} (wheels 1..10, active wheel)")
+    ok = np.all(np.isfinite(seen), axis=1)
+    if ok.sum() < 2:
+        raise RobotStateError(f"only {int(ok.sum())} tracked point(s) are finite; a pose needs two")
+    a, b = model[ok], seen[ok]
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    da, db = a - ca, b - cb
+    angle = math.atan2(float(np.sum(da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0])), float(np.sum(da * db)))
+    c, s = math.cos(angle), math.sin(angle)
+    head = cb - np.array([c * ca[0] - s * ca[1], s * ca[0] + c * ca[1]])
+    return float(head[0]), float(head[1]), angle
+
+
+# ----- a TF buffer (tf2's lookup: compose edges, interpolate each in time) ---------------------------
+
+
+def _slerp(a: Quat, b: Quat, u: float) -> Quat:
+    dot = sum(p * q for p, q in zip(a, b, strict=True))
+    if dot < 0.0:
+        b, dot = (-b[0], -b[1], -b[2], -b[3]), -dot
+    if dot > 0.9995:
+        out = [p + u * (q - p) for p, q in zip(a, b, strict=True)]
+    else:
+        w = math.acos(min(dot, 1.0))
+        sa, sb = math.sin((1 - u) * w) / math.sin(w), math.sin(u * w) / math.sin(w)
+        out = [sa * p + sb * q for p, q in zip(a, b, strict=True)]
+    n = math.sqrt(sum(v * v for v in out))
+    return (out[0] / n, out[1] / n, out[2] / n, out[3] / n)
+
+
+def rotate(q: Quat, v: Vec) -> Vec:
+    x, y, z, w = q
+    cx, cy, cz = y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0]
+    ccx, ccy, ccz = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
+    return v[0] + 2 * (w * cx + ccx), v[1] + 2 * (w * cy + ccy), v[2] + 2 * (w * cz + ccz)
+
+
+@dataclass(frozen=True)
+class Pose:
+    translation: Vec
+    rotation: Quat
+
+    def then(self, other: Pose) -> Pose:
+        """This pose followed by ``other`` expressed in this pose's frame."""
+        t = rotate(self.rotation, other.translation)
+        return Pose(
+            (self.translation[0] + t[0], self.translation[1] + t[1], self.translation[2] + t[2]),
+            quat_mul(self.rotation, other.rotation),
+        )
+
+
+class TfBuffer:
+    """Stamped parent->child edges from /tf and /tf_static; ``lookup`` walks from a frame up to a root.
+
+    Like tf2: a dynamic edge is interpolated between its two samples around the time asked for
+    (linear translation, slerp rotation) and is not extrapolated beyond its samples.
+    """
+
+    def __init__(self) -> None:
+        self.static: dict[str, tuple[str, Pose]] = {}
+        self.dynamic: dict[str, tuple[str, list[float], list[Pose]]] = {}
+
+    def add(self, stamp: float, transforms: Iterable[Transform], *, static: bool = False) -> None:
+        for tr in transforms:
+            pose = Pose(tr.translation, tr.rotation)
+            if static:
+                self.static[tr.child] = (tr.parent, pose)
+                continue
+            parent, stamps, poses = self.dynamic.setdefault(tr.child, (tr.parent, [], []))
+            if parent != tr.parent:
+                raise RobotStateError(f"frame {tr.child} has two parents, {parent} and {tr.parent}")
+            i = bisect.bisect_right(stamps, stamp)
+            stamps.insert(i, stamp)
+            poses.insert(i, pose)
+
+    def _edge(self, child: str, stamp: float, tolerance: float) -> tuple[str, Pose]:
+        if child in self.static:
+            return self.static[child]
+        if child not in self.dynamic:
+            raise RobotStateError(f"no transform to frame {child!r}")
+        parent, stamps, poses = self.dynamic[child]
+        i = bisect.bisect_left(stamps, stamp)
+        if i < len(stamps) and abs(stamps[i] - stamp) <= tolerance:
+            return parent, poses[i]
+        if i > 0 and abs(stamps[i - 1] - stamp) <= tolerance:
+            return parent, poses[i - 1]
+        if i == 0 or i == len(stamps):
+            raise RobotStateError(f"frame {child!r} has no samples around t = {stamp:.4f} s (extrapolation)")
+        t0, t1 = stamps[i - 1], stamps[i]
+        u = (stamp - t0) / (t1 - t0)
+        a, b = poses[i - 1], poses[i]
+        tr = tuple(p + u * (q - p) for p, q in zip(a.translation, b.translation, strict=True))
+        return parent, Pose((tr[0], tr[1], tr[2]), _slerp(a.rotation, b.rotation, u))
+
+    def lookup(self, root: str, frame: str, stamp: float, tolerance: float = 1e-6) -> Pose:
+        """The pose of ``frame`` in ``root`` at ``stamp``."""
+        chain: list[Pose] = []
+        current = frame
+        for _ in range(1000):
+            if current == root:
+                pose = Pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+                for p in reversed(chain):
+                    pose = pose.then(p)
+                return pose
+            parent, edge = self._edge(current, stamp, tolerance)
+            chain.append(edge)
+            current = parent
+        raise RobotStateError(f"frame {frame!r} does not reach {root!r}")
+
+    def frames(self) -> Sequence[str]:
+        return sorted({*self.static, *self.dynamic})
+
+
+class BasePoseEstimator:
+    """The base pose at each tracking sample, fitted with the joint angles interpolated to its stamp.
+
+    Tracking and joint states arrive on their own topics at their own rates (60 Hz and 100 Hz on the
+    twin); a tracking sample waits until a joint state at or after its stamp is in, so the angles are
+    interpolated, never extrapolated. At most ``history`` samples of each are kept.
+    """
+
+    def __init__(self, joints: Sequence[str], lengths: Sequence[float], *, history: int = 50) -> None:
+        self.joints = tuple(joints)
+        self.lengths = tuple(lengths)
+        self.history = history
+        self.stamps: list[float] = []
+        self.angles: list[FloatArray] = []
+        self.pending: list[tuple[float, FloatArray, FloatArray]] = []
+        self.dropped = 0
+
+    def add_joints(self, stamp: float, positions: dict[str, float]) -> list[tuple[float, float, float, float]]:
+        """Record one joint state; returns the base poses (stamp, x, z, phi_0) that became ready."""
+        if not all(n in positions for n in self.joints):
+            return []  # a silent servo: no full shape to lay on the tracked points
+        if self.stamps and stamp <= self.stamps[-1]:
+            return []
+        self.stamps.append(stamp)
+        self.angles.append(np.array([positions[n] for n in self.joints]))
+        if len(self.stamps) > self.history:
+            del self.stamps[0], self.angles[0]
+        return self._ready()
+
+    def add_track(self, stamp: float, x: ArrayLike, z: ArrayLike) -> list[tuple[float, float, float, float]]:
+        self.pending.append((stamp, np.asarray(x, dtype=float), np.asarray(z, dtype=float)))
+        return self._ready()
+
+    def angles_at(self, stamp: float) -> FloatArray | None:
+        if not self.stamps:
+            return None
+        i = bisect.bisect_left(self.stamps, stamp)
+        if i < len(self.stamps) and self.stamps[i] == stamp:
+            return self.angles[i]
+        if i == 0:
+            return self.angles[0]
+        if i == len(self.stamps):
+            return self.angles[-1]
+        t0, t1 = self.stamps[i - 1], self.stamps[i]
+        u = (stamp - t0) / (t1 - t0)
+        out: FloatArray = self.angles[i - 1] + u * (self.angles[i] - self.angles[i - 1])
+        return out
+
+    def _ready(self) -> list[tuple[float, float, float, float]]:
+        out = []
+        newest = self.stamps[-1] if self.stamps else math.inf
+        keep = []
+        for stamp, x, z in self.pending:
+            theta = self.angles_at(stamp)
+            if theta is None or stamp > newest:
+                keep.append((stamp, x, z))
+                continue
+            try:
+                out.append((stamp, *fit_base(theta, self.lengths, x, z)))
+            except RobotStateError:
+                self.dropped += 1
+        self.pending = keep[-self.history :]
+        return out

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<!-- Built into the venv only (tools/ros_vendor/README.md); a stock install has ros-jazzy-tf2-msgs. -->
+<package format="3">
+  <name>tf2_msgs</name>
+  <version>0.36.0</version>
+  <description>The TFMessage interface of /tf and /tf_static, for a venv whose ROS wheels lack tf2_msgs.</description>
+  <maintainer email="dev@snake-robot.invalid">Snake robot developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <depend>geometry_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>

@@ -8,6 +8,7 @@ import secrets
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,9 @@ from snake_bringup.engine import (
     TrialSetup,
     trial_id,
 )
+from snake_controllers.params import RULES
 from snake_core.config import CASE_NAMES, ConfigError, load_config
+from snake_core.config.trial import TrialConfig
 from snake_core.terrain import Terrain
 from snake_msgs.msg import (
     ContactForces,
@@ -61,6 +64,7 @@ from snake_msgs.srv import SetTorque as SetTorqueSrv
 from snake_ros import msgconv, topics
 from snake_ros.node import NodeError, Stop
 from snake_ros.node import run as run_node
+from snake_ros.params import ParameterSection
 
 # A wall tick later than this after the previous one means the supervisor itself was starved of CPU.
 WATCH_GAP = 0.5  # s
@@ -103,11 +107,15 @@ class SupervisorNode(Node):
         self.config = load_config(Path(config_dir) if config_dir else None)
         ident = trial_id(self.controller, self.case, int(p("seed").value))
         self.trial_id = ident.name
+        # the end rules as rules.<name> parameters (docs/trials.md): the trial schema checks a change,
+        # refused once the trial has started
+        self.rule_params = ParameterSection(
+            self, TrialConfig, self.config.trial, RULES, busy=self._started, on_change=self._new_rules
+        )
+        self.config = replace(self.config, trial=self.rule_params.values)
+        self._ident, self._max_duration = ident, float(p("max_duration").value)
         try:
-            setup = TrialSetup(
-                ident, self.config, self.hardware, self.start_mode, float(p("max_duration").value), self.record
-            )
-            self.engine = TrialEngine(setup)
+            self.engine = self._engine()
         except EngineError as exc:
             raise NodeError(f"parameter start: {exc}") from exc
         self.trial = self.engine.trial
@@ -145,10 +153,10 @@ class SupervisorNode(Node):
         # supervisor, even one that was there only for a moment: transient local, so its history comes too.
         self.instance = f"trial_supervisor/{os.getpid()}-{secrets.token_hex(4)}"
         self.other_supervisor = ""
-        self.create_subscription(TrialStatus, topics.TRIAL_STATUS, self._on_trial_status, topics.DATA_QOS)
-        self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, topics.DATA_QOS)
+        self.create_subscription(TrialStatus, topics.TRIAL_STATUS, self._on_trial_status, topics.TRIAL_STATUS_QOS)
+        self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, topics.TRIAL_STATUS_QOS)
         self.pub_terrain = self.create_publisher(TerrainProfile, topics.TERRAIN, topics.LATCHED_QOS)
-        self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
+        self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
         self.cli_start = self.create_client(Trigger, topics.SRV_CONTROLLER_START)
         self.cli_stop = self.create_client(Trigger, topics.SRV_CONTROLLER_STOP)
         self.cli_settle = self.create_client(Trigger, topics.SRV_TWIN_SETTLE)
@@ -261,9 +269,22 @@ class SupervisorNode(Node):
             self._publish_status(self.now())
         self._watchdog()
 
+    def _engine(self) -> TrialEngine:
+        setup = TrialSetup(self._ident, self.config, self.hardware, self.start_mode, self._max_duration, self.record)
+        return TrialEngine(setup)
+
+    def _started(self) -> str:
+        stage = self.engine.stage.name
+        return "" if stage == "WAITING" and not self.engine.ended else f"the trial is {stage.lower()}"
+
+    def _new_rules(self, trial: TrialConfig) -> None:
+        self.config = replace(self.config, trial=trial)
+        self.engine = self._engine()  # still waiting for the graph: nothing of the trial is lost
+        self.trial = self.engine.trial
+
     def _expected_topics(self) -> list[str]:
         names = [topics.MOTOR_STATES, topics.MOTOR_COMMANDS, topics.CONTACT_FORCES, topics.IMU, topics.LINK_PITCHES]
-        names += [topics.CONTROLLER_STATUS, topics.TRIAL_STATUS, topics.TERRAIN]
+        names += [topics.CONTROLLER_STATUS, topics.TRIAL_STATUS, topics.TERRAIN, topics.JOINT_STATES]
         if self.hardware == "sim":
             names.append(topics.WHEEL_TRACKING)
         return names

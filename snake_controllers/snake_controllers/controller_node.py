@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
@@ -13,9 +15,11 @@ from std_srvs.srv import Trigger
 from snake_controllers import registry
 from snake_controllers.base import Controller, build_controller
 from snake_controllers.loop import ControllerLoop, ControllerState
+from snake_controllers.params import GAINS
 from snake_core.config import ConfigError, load_config
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates
 from snake_ros import msgconv, node, topics
+from snake_ros.params import ParameterSection
 
 
 class ControllerNode(Node):
@@ -23,30 +27,55 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("controller", **kwargs)
-        self.declare_parameter("config_dir", "")
-        self.declare_parameter("controller", "")
+        self.declare_parameter("config_dir", "", ParameterDescriptor(read_only=True))
+        self.declare_parameter(
+            "controller",
+            "",
+            ParameterDescriptor(read_only=True, description="registered controller name (snake controllers)"),
+        )
         self.declare_parameter("autostart", False)
         directory = self.get_parameter("config_dir").value
         self.config = load_config(Path(directory) if directory else None)
         name = self.get_parameter("controller").value or self.config.controllers.default
         self.name = str(name)
         self.controller: Controller = build_controller(self.name, self.config)
+        # the controller's gains as gains.<name> (docs/controllers.md): checked by its Params schema,
+        # refused while it runs, and a new controller object from the new gains otherwise
+        self.gains = ParameterSection(
+            self,
+            type(self.controller).Params,
+            self.controller.params,
+            GAINS,
+            busy=self._busy,
+            on_change=self._new_gains,
+        )
+        if self.gains.values != self.controller.params:
+            self._new_gains(self.gains.values)
         self.autostart = bool(self.get_parameter("autostart").value)
         self._fault_logged = ""
         self.loop = ControllerLoop(self.name, self.controller, self.config, autostart=self.autostart)
         self.builder = self.loop.builder
 
-        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_motors, topics.SUB_QOS)
-        self.create_subscription(ContactForces, topics.CONTACT_FORCES, self._on_contact, topics.SUB_QOS)
-        self.create_subscription(Imu, topics.IMU, self._on_imu, topics.SUB_QOS)
-        self.create_subscription(LinkPitches, topics.LINK_PITCHES, self._on_pitches, topics.SUB_QOS)
-        self.cmd_pub = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
-        self.status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, topics.DATA_QOS)
+        self.create_subscription(MotorStates, topics.MOTOR_STATES, self._on_motors, topics.SENSOR_SUB_QOS)
+        self.create_subscription(ContactForces, topics.CONTACT_FORCES, self._on_contact, topics.SENSOR_SUB_QOS)
+        self.create_subscription(Imu, topics.IMU, self._on_imu, topics.SENSOR_SUB_QOS)
+        self.create_subscription(LinkPitches, topics.LINK_PITCHES, self._on_pitches, topics.SENSOR_SUB_QOS)
+        self.cmd_pub = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
+        self.status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, topics.EVENT_QOS)
         self.create_service(Trigger, "/controller/start", self._on_start)
         self.create_service(Trigger, "/controller/stop", self._on_stop)
         # the node clock: /clock drives it under use_sim_time, so lockstep with the twin works
         self.timer = self.create_timer(1.0 / self.config.controllers.rate, self._tick)
         self.get_logger().info(f"controller {self.name!r} at {self.config.controllers.rate:g} Hz")
+
+    def _busy(self) -> str:
+        return f"controller {self.name} runs a trial (call /controller/stop first)" if self.loop.running else ""
+
+    def _new_gains(self, params: Any) -> None:
+        self.controller = type(self.controller)(params, self.config.robot, self.config.motors)
+        if hasattr(self, "loop"):
+            self.loop.controller = self.controller
+        self.get_logger().info(f"{self.name}: new gains {params}")
 
     def _now(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
@@ -86,7 +115,8 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return node.run("controller_node", ControllerNode, args=args, user_errors=(ConfigError, registry.RegistryError))
+    errors = (ConfigError, registry.RegistryError, InvalidParameterTypeException, InvalidParameterValueException)
+    return node.run("controller_node", ControllerNode, args=args, user_errors=errors)
 
 
 if __name__ == "__main__":

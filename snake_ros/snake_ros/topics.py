@@ -88,6 +88,15 @@ EVENT_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# /trial_status: an event stream that a supervisor also reads to find a second supervisor, even one
+# that was there only for a moment, so its writers keep their history for late joiners.
+TRIAL_STATUS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 # Published once and kept for late joiners (terrain profile, robot_description, terrain markers).
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -120,7 +129,7 @@ ROLES: dict[str, tuple[str, QoSProfile, QoSProfile]] = {
     LINK_PITCHES: ("sensor", SENSOR_QOS, SENSOR_SUB_QOS),
     WHEEL_TRACKING: ("sensor", SENSOR_QOS, SENSOR_SUB_QOS),
     CONTROLLER_STATUS: ("event", EVENT_QOS, EVENT_QOS),
-    TRIAL_STATUS: ("event", EVENT_QOS, EVENT_QOS),
+    TRIAL_STATUS: ("event", TRIAL_STATUS_QOS, TRIAL_STATUS_QOS),
     DIAGNOSTICS: ("event", EVENT_QOS, EVENT_QOS),
     MARKERS: ("sensor", SENSOR_QOS, SENSOR_SUB_QOS),
     TF: ("tf", TF_QOS, TF_QOS),

@@ -1,4 +1,4 @@
-"""``snake config check|show``: validate the config files and print what they load to."""
+"""``snake config check|show|export-params``: validate the config, print what it loads to, export ROS parameters."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import yaml
 from snake_core.argtypes import existing_dir, name
 from snake_core.config import ConfigError, check_file, config_dir, load_config, read_yaml, to_plain
 
-HELP = "validate the config files (check) or print the loaded values in SI units (show)"
+HELP = "validate the config files (check), print the loaded values in SI units (show), or export ROS parameters"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +41,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
     )
     show.add_argument("section", nargs="?", default=None, type=name, help="only this section (robot, motors, ...)")
+    export = sub.add_parser(
+        "export-params",
+        help="write the ROS parameters of the controller node and the supervisor as a --params-file YAML",
+        description="Write the controller's gains and the trial's end rules, from the config, as the YAML that "
+        "`ros2 run ... --ros-args --params-file FILE` reads (docs/controllers.md).",
+    )
+    export.add_argument(
+        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
+    )
+    export.add_argument(
+        "--controller", default=None, type=name, help="registered controller name (default: controllers.default)"
+    )
+    export.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: standard output)")
 
 
 def _validate_controllers(config_dir_: Path | None) -> None:
@@ -49,7 +62,32 @@ def _validate_controllers(config_dir_: Path | None) -> None:
     validate_params(load_config(config_dir_))
 
 
+def _export_params(args: argparse.Namespace) -> int:
+    from snake_controllers import registry
+    from snake_controllers.params import node_parameters
+
+    config = load_config(args.config_dir)
+    name = args.controller or config.controllers.default
+    try:
+        text = node_parameters(config, name)
+    except registry.RegistryError as exc:
+        print(f"snake config export-params: {exc}", file=sys.stderr)
+        return 2
+    if args.output is None:
+        print(text, end="")
+        return 0
+    try:
+        args.output.write_text(text)
+    except OSError as exc:
+        print(f"snake config export-params: cannot write {args.output}: {exc.strerror}", file=sys.stderr)
+        return 2
+    print(f"wrote the parameters of {name} to {args.output}")
+    return 0
+
+
 def main(args: argparse.Namespace) -> int:
+    if args.action == "export-params":
+        return _export_params(args)
     if args.action == "show":
         config = load_config(args.config_dir)
         plain = to_plain(config)

@@ -12,6 +12,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <!-- pip key (rosdep installs it with pip): reading bags -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -19,6 +19,10 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <!-- the ROBOTIS SDK (ros-jazzy-dynamixel-sdk); MuJoCo for the twin is a pip key (rosdep runs pip) -->
+  <exec_depend>dynamixel_sdk</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

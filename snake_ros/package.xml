@@ -15,6 +15,10 @@
   <exec_depend>snake_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

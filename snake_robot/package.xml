@@ -1,7 +1,9 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
-<!-- Metapackage of the repository root. colcon stops crawling at this file, so name the packages
-     below it as base paths too: colcon build -base-paths . snake_msgs snake_core ... (README). -->
+<!-- The metapackage of the repository: `colcon build --packages-up-to snake_robot` or
+     `rosdep install --from-paths src` covers every package. It lives in its own folder, not at the
+     repository root: colcon (and rosdep) stop descending at a package.xml, so one at the root would
+     hide every package below it from a plain `colcon build` in ws/ (README, "On the robot PC"). -->
 <package format="3">
   <name>snake_robot</name>
   <version>0.1.0</version>
@@ -13,6 +15,7 @@
 
   <exec_depend>snake_msgs</exec_depend>
   <exec_depend>snake_core</exec_depend>
+  <exec_depend>snake_ros</exec_depend>
   <exec_depend>snake_hw</exec_depend>
   <exec_depend>snake_controllers</exec_depend>
   <exec_depend>snake_bringup</exec_depend>

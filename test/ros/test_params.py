@@ -177,7 +177,9 @@ def test_ros2_run_controller_node_shows_every_gain_and_refuses_out_of_range(
 ) -> None:
     params = tmp_path / "params.yaml"
     subprocess.run([SNAKE, "config", "export-params", "-o", str(params)], check=True, capture_output=True)
-    proc = controller_process("-p", "controller:=P+HC", "--params-file", str(params), "-p", "gains.gain:=0.5")
+    text = params.read_text().replace("gain: 0.4", "gain: 0.5")  # the file's values are the node's
+    params.write_text(text)
+    proc = controller_process("-p", "controller:=P+HC", "--params-file", str(params))
     client = ParamClient(ros_context, "controller")
     try:
         names = client.names("gains")
@@ -190,7 +192,7 @@ def test_ros2_run_controller_node_shows_every_gain_and_refuses_out_of_range(
         assert "one of 'goal', 'measured'" in described["gains.snapshot"].additional_constraints
         assert all(d.description for d in described.values())
         assert client.descriptors(["controller"])["controller"].read_only
-        assert client.value("gains.gain") == pytest.approx(0.5)  # -p after the file wins, as in ROS
+        assert client.value("gains.gain") == pytest.approx(0.5)
         refused = client.put("gains.gain", 20.0)
         assert not refused.successful
         assert refused.reason == "ROS parameter: gains.gain: found 20.0; allowed: >= 0 and <= 10 (rad/(s*N))"

@@ -74,6 +74,10 @@ def config_dir() -> Path:
     for parent in Path(__file__).resolve().parents:
         if (parent / "config" / "robot.yaml").is_file():
             return parent / "config"
+        # an install prefix (colcon's install/snake_core, or /opt/ros/...): <prefix>/share/snake_core/config
+        shared = parent / "share" / "snake_core" / "config"
+        if (shared / "robot.yaml").is_file():
+            return shared
     return Path(sys.prefix) / "share" / "snake_core" / "config"
 
 

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -32,7 +33,16 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         type=_TYPES[spec.kind],
         description=spec.descriptor_text,
         additional_constraints=f"allowed: {spec.allowed}" + (f"; unit: {spec.unit}" if spec.unit else ""),
+        # an optional value left unset (None) needs a dynamically typed parameter; the schema checks the type
+        dynamic_typing=spec.value is None,
     )
+
+
+def _value(node: Node, name: str) -> Any:
+    try:
+        return node.get_parameter(name).value
+    except ParameterUninitializedException:
+        return None  # an optional value declared without one (the schema's default applies)
 
 
 class ParameterSection:
@@ -62,7 +72,7 @@ class ParameterSection:
         for spec in self.specs.values():
             node.declare_parameter(spec.name, spec.value, descriptor(spec))
         # values given with --ros-args / --params-file are in now: check them like a set request
-        given = {s.field: node.get_parameter(s.name).value for s in self.specs.values()}
+        given = {s.field: _value(node, s.name) for s in self.specs.values()}
         self.values = validate(cls, values, given, prefix, "ROS parameters")
         node.add_on_set_parameters_callback(self._on_set)
 

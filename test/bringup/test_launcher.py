@@ -13,7 +13,14 @@ def test_twin_trial_nodes_and_parameters(tmp_path: Path) -> None:
     plan = TrialPlan("P+BC(A)", "v", seed=7, out=tmp_path)
     plan.claim_folder()
     specs = {s.executable: s.params for s in plan.nodes(load_config())}
-    assert list(specs) == ["recorder_node", "mock_hardware_node", "controller_node", "supervisor_node"]
+    assert list(specs) == [
+        "recorder_node",
+        "robot_state_node",
+        "mock_hardware_node",
+        "controller_node",
+        "supervisor_node",
+    ]
+    assert specs["robot_state_node"]["use_sim_time"] is True  # TF stamped on the twin's clock
     assert specs["mock_hardware_node"]["lockstep"] is True and specs["mock_hardware_node"]["auto_start"] is False
     assert specs["mock_hardware_node"]["use_sim_time"] is False  # the twin is the clock
     assert all(specs[n]["use_sim_time"] is True for n in ("recorder_node", "controller_node", "supervisor_node"))

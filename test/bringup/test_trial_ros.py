@@ -248,7 +248,7 @@ def test_a_killed_launcher_takes_its_nodes_with_it(tmp_path: Path, listener: Lis
             time.sleep(0.1)
         assert TrialStatus.PHASE_RUNNING in listener.phases, "the trial never started"
         nodes = _children(proc.pid)
-        assert len(nodes) == 4, nodes
+        assert len(nodes) == 5, nodes  # recorder, robot state, twin, controller, supervisor
         proc.kill()  # SIGKILL: the launcher gets no chance to stop anything itself
         proc.wait(timeout=10)
         deadline = time.monotonic() + 20

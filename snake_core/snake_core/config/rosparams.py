@@ -69,7 +69,9 @@ def param_specs(cls: type[Any], values: Any, prefix: str) -> list[ParamSpec]:
         allowed = _describe(tp) if kind in (STRING, BOOL) else _allowed_range(meta)
         low, high = _bounds(meta) if kind in (DOUBLE, INTEGER, DOUBLE_ARRAY) else (None, None)
         value = to_plain(getattr(values, f.name))
-        if kind == DOUBLE_ARRAY:
+        if value is None:
+            pass  # an optional field left at its default: a declared parameter with no value yet
+        elif kind == DOUBLE_ARRAY:
             value = [float(v) for v in value]
         elif kind == DOUBLE:
             value = float(value)
@@ -105,6 +107,8 @@ def params_yaml(nodes: Mapping[str, Mapping[str, Any]]) -> str:
     for node, params in nodes.items():
         tree: dict[str, Any] = {}
         for name, value in params.items():
+            if value is None:
+                continue  # a params file cannot leave a value unset; the node's default applies
             *path, leaf = name.split(".")
             branch = tree
             for part in path:

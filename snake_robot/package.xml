@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
-<!-- The metapackage of the repository: `colcon build --packages-up-to snake_robot` or
-     `rosdep install --from-paths src` covers every package. It lives in its own folder, not at the
+<!-- The metapackage of the repository: building it, or installing its rosdeps, covers every
+     package (colcon's packages-up-to, rosdep's from-paths). It lives in its own folder, not at the
      repository root: colcon (and rosdep) stop descending at a package.xml, so one at the root would
      hide every package below it from a plain `colcon build` in ws/ (README, "On the robot PC"). -->
 <package format="3">

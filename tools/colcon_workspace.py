@@ -47,11 +47,17 @@ def colcon(ws: Path, *args: str) -> subprocess.CompletedProcess[str]:
 def main(argv: list[str]) -> int:
     ws = Path(argv[0]).resolve()
     lay_out(ws)
-    listed = colcon(ws, "list", "--names-only")
+    listed = colcon(ws, "list")
     if listed.returncode != 0:
         print(listed.stdout + listed.stderr, file=sys.stderr)
         return 1
-    found = set(listed.stdout.split())
+    rows = [line.split("\t") for line in listed.stdout.splitlines() if line.strip()]
+    found = {row[0] for row in rows}
+    # each must be a ROS package (a package.xml that parses), not e.g. a bare CMake project
+    not_ros = [f"{row[0]} ({row[2].strip('()')})" for row in rows if not row[2].strip("()").startswith("ros.")]
+    if not_ros:
+        print(f"colcon list in {ws}: not identified by their package.xml: {', '.join(not_ros)}", file=sys.stderr)
+        return 1
     missing, extra = sorted(set(PACKAGES) - found), sorted(found - set(PACKAGES))
     if missing or extra:
         print(f"colcon list in {ws}: missing {missing or 'none'}, unexpected {extra or 'none'}", file=sys.stderr)

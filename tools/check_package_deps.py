@@ -33,7 +33,12 @@ KEYS = {
     "launch": "launch",
     "launch_ros": "launch_ros",
     "urdf_parser_py": "urdfdom_py",
+    # mcap's own requirements (no rosdep keys of their own): installed with mcap-ros2-support
+    "lz4": "mcap-ros2-support",
+    "zstandard": "mcap-ros2-support",
 }
+# Imported only for an optional feature and without a rosdep key: installed by hand where used.
+OPTIONAL = {"ray": "snake campaign/sweep on a Ray cluster (docs/sweeps.md): pip install ray"}
 # ROS interface packages are their own keys
 INTERFACE_SUFFIXES = ("_msgs", "_srvs", "_interfaces")
 
@@ -63,7 +68,7 @@ def main() -> int:
         for path in sorted((REPO / package).rglob("*.py")):
             if path.name == "setup.py":
                 continue
-            for module in sorted(imports(path) - stdlib - {"__future__", package}):
+            for module in sorted(imports(path) - stdlib - {"__future__", package} - set(OPTIONAL)):
                 if module.startswith("snake_") or module.endswith(INTERFACE_SUFFIXES):
                     key = module
                 elif module in KEYS:

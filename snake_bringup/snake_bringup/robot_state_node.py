@@ -15,8 +15,17 @@ from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from snake_core.config import ConfigError, load_config
-from snake_core.robot_state import BasePoseEstimator
-from snake_core.urdf import BASE_LINK, TRACKWAY_FRAME, WORLD_FRAME, JointTree, Transform, base_transform, robot_urdf
+from snake_core.robot_state import BasePose, BasePoseEstimator
+from snake_core.urdf import (
+    BASE_LINK,
+    TRACKWAY_FRAME,
+    WORLD_FRAME,
+    JointTree,
+    Transform,
+    arm_joint,
+    base_transform,
+    robot_urdf,
+)
 from snake_msgs.msg import ContactForces, TerrainProfile, TrialStatus, WheelTracking
 from snake_ros import msgconv, topics
 
@@ -40,7 +49,8 @@ class RobotStateNode(Node):
         robot = config.robot
         self.radius = robot.wheels.radius
         self.wheel_frames = robot.wheel_names
-        self.estimator = BasePoseEstimator(robot.pitch_names, robot.links.length)
+        self.estimator = BasePoseEstimator(robot.pitch_names, robot.links.length, robot.wheels.arm_travel)
+        self.arms = [arm_joint(w) for w in robot.wheel_names]
         self.marker_period = 1.0 / marker_rate if marker_rate > 0 else 0.0
         self.next_marker = -1.0
 
@@ -79,9 +89,11 @@ class RobotStateNode(Node):
     def _on_track(self, msg: WheelTracking) -> None:
         self._publish_base(self.estimator.add_track(msgconv.from_time(msg.header.stamp), msg.x, msg.z))
 
-    def _publish_base(self, poses: list[tuple[float, float, float, float]]) -> None:
-        for stamp, x, z, phi0 in poses:
-            self.pub_tf.publish(msgconv.tf_to_msg(stamp, [base_transform(x, z, phi0)]))
+    def _publish_base(self, poses: list[BasePose]) -> None:
+        for p in poses:
+            # the wheels' arms (S1.4) are not sensed: their drop comes with the base from the tracking
+            arms = self.tree.moving_transforms(dict(zip(self.arms, p.arms, strict=True)))
+            self.pub_tf.publish(msgconv.tf_to_msg(p.stamp, [base_transform(p.x, p.z, p.phi0), *arms]))
 
     def _on_contact(self, msg: ContactForces) -> None:
         readings = msgconv.contact_from_msg(msg)

@@ -34,13 +34,43 @@ def tracked_chain_points(theta: ArrayLike, lengths: ArrayLike) -> FloatArray:
     return np.vstack([points[:10], points[11:12]])
 
 
-def fit_base(theta: ArrayLike, lengths: ArrayLike, x: ArrayLike, z: ArrayLike) -> tuple[float, float, float]:
+def fit_base_and_arms(
+    theta: ArrayLike, lengths: ArrayLike, x: ArrayLike, z: ArrayLike, travel: float, iterations: int = 10
+) -> tuple[float, float, float, FloatArray]:
+    """The base (as fit_base) and how far each wheel 1..10 hangs on its arm (S1.4), 0..``travel`` m.
+
+    An unloaded wheel hangs below its joint along its link's normal; the tracking sees the wheel. The
+    drop of each is the tracked point's offset from its joint along -normal, clipped to the arm's
+    travel; the base is fitted again to the joints shifted by those drops, a few times over.
+    """
+    th = np.asarray(theta, dtype=float)
+    phi = np.concatenate([[0.0], -np.cumsum(th)])  # pitches of links 0..10 with phi_0 = 0
+    normal = np.stack([-np.sin(phi[:10]), np.cos(phi[:10])], axis=1)  # wheel k+1 on link k
+    seen = np.stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)], axis=1)
+    drops = np.zeros(10)
+    shift = np.zeros((11, 2))
+    for _ in range(max(iterations, 1)):
+        shift[:10] = -drops[:, None] * normal
+        bx, bz, b_phi = fit_base(th, lengths, x, z, shift)
+        c, s = math.cos(b_phi), math.sin(b_phi)
+        joints = tracked_chain_points(th, lengths) @ np.array([[c, s], [-s, c]]) + (bx, bz)
+        world_normal = normal @ np.array([[c, s], [-s, c]])
+        offset = np.sum((seen[:10] - joints[:10]) * world_normal, axis=1)
+        drops = np.clip(np.nan_to_num(-offset, nan=0.0), 0.0, travel)
+    return bx, bz, b_phi, drops
+
+
+def fit_base(
+    theta: ArrayLike, lengths: ArrayLike, x: ArrayLike, z: ArrayLike, shift: FloatArray | None = None
+) -> tuple[float, float, float]:
     """Head wheel (x, z) and head pitch phi_0 that best lay the chain of ``theta`` on the tracked points.
 
     Least squares over every finite tracked point (a planar rigid fit, closed form): with exact joint
     angles it returns the true pose; with encoder-quantised ones it spreads their error over the body.
     """
     model = tracked_chain_points(theta, lengths)
+    if shift is not None:
+        model = model + shift  # where each tracked point sits relative to its joint, in the phi_0 = 0 frame
     seen = np.stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)], axis=1)
     if seen.shape != model.shape:
         raise RobotStateError(f"{seen.shape[0]} tracked points, expected {model.shape[0]} (wheels 1..10, active wheel)")
@@ -156,6 +186,17 @@ class TfBuffer:
         return sorted({*self.static, *self.dynamic})
 
 
+@dataclass(frozen=True)
+class BasePose:
+    """trackway -> base_link at a tracking sample: head wheel (x, z), pitch phi_0, and wheels 1..10's arm drops."""
+
+    stamp: float
+    x: float
+    z: float
+    phi0: float
+    arms: tuple[float, ...]
+
+
 class BasePoseEstimator:
     """The base pose at each tracking sample, fitted with the joint angles interpolated to its stamp.
 
@@ -164,17 +205,20 @@ class BasePoseEstimator:
     interpolated, never extrapolated. At most ``history`` samples of each are kept.
     """
 
-    def __init__(self, joints: Sequence[str], lengths: Sequence[float], *, history: int = 50) -> None:
+    def __init__(
+        self, joints: Sequence[str], lengths: Sequence[float], travel: float = 0.0, *, history: int = 50
+    ) -> None:
         self.joints = tuple(joints)
         self.lengths = tuple(lengths)
+        self.travel = travel
         self.history = history
         self.stamps: list[float] = []
         self.angles: list[FloatArray] = []
         self.pending: list[tuple[float, FloatArray, FloatArray]] = []
         self.dropped = 0
 
-    def add_joints(self, stamp: float, positions: dict[str, float]) -> list[tuple[float, float, float, float]]:
-        """Record one joint state; returns the base poses (stamp, x, z, phi_0) that became ready."""
+    def add_joints(self, stamp: float, positions: dict[str, float]) -> list[BasePose]:
+        """Record one joint state; returns the base poses that became ready."""
         if not all(n in positions for n in self.joints):
             return []  # a silent servo: no full shape to lay on the tracked points
         if self.stamps and stamp <= self.stamps[-1]:
@@ -185,7 +229,7 @@ class BasePoseEstimator:
             del self.stamps[0], self.angles[0]
         return self._ready()
 
-    def add_track(self, stamp: float, x: ArrayLike, z: ArrayLike) -> list[tuple[float, float, float, float]]:
+    def add_track(self, stamp: float, x: ArrayLike, z: ArrayLike) -> list[BasePose]:
         self.pending.append((stamp, np.asarray(x, dtype=float), np.asarray(z, dtype=float)))
         return self._ready()
 
@@ -204,7 +248,7 @@ class BasePoseEstimator:
         out: FloatArray = self.angles[i - 1] + u * (self.angles[i] - self.angles[i - 1])
         return out
 
-    def _ready(self) -> list[tuple[float, float, float, float]]:
+    def _ready(self) -> list[BasePose]:
         out = []
         newest = self.stamps[-1] if self.stamps else math.inf
         keep = []
@@ -214,7 +258,8 @@ class BasePoseEstimator:
                 keep.append((stamp, x, z))
                 continue
             try:
-                out.append((stamp, *fit_base(theta, self.lengths, x, z)))
+                bx, bz, phi0, drops = fit_base_and_arms(theta, self.lengths, x, z, self.travel)
+                out.append(BasePose(stamp, bx, bz, phi0, tuple(float(d) for d in drops)))
             except RobotStateError:
                 self.dropped += 1
         self.pending = keep[-self.history :]

@@ -29,6 +29,11 @@ def link_name(k: int) -> str:
     return f"link_{k}"
 
 
+def arm_joint(wheel: str) -> str:
+    """The prismatic joint of a passive wheel's arm (S1.4)."""
+    return f"{wheel}_arm"
+
+
 def _f(x: float) -> str:
     return f"{x:.9g}"
 
@@ -126,7 +131,17 @@ def robot_urdf(config: SnakeConfig) -> str:
         # wheel k+1 at link k's anterior end (S1.4: its centre is at the joint when loaded); the
         # unsensed pair at joint 10 is the tail wheel
         wheel = f"wheel_{k + 1}" if k < robot_cfg.n_wheels else "tail_wheel"
-        if k < last or k == robot_cfg.n_wheels:
+        if k < robot_cfg.n_wheels:
+            # S1.4: the wheel hangs on its arm up to arm_travel below the joint when unloaded (along
+            # the link's -z); not sensed, its position comes from the tracking (snake_core.robot_state)
+            _wheel_link(robot, wheel, r, width)
+            arm = ET.SubElement(robot, "joint", name=f"{wheel}_arm", type="prismatic")
+            _origin(arm, (0, 0, 0))
+            ET.SubElement(arm, "parent", link=link_name(k))
+            ET.SubElement(arm, "child", link=wheel)
+            ET.SubElement(arm, "axis", xyz="0 0 -1")
+            ET.SubElement(arm, "limit", lower="0", upper=_f(robot_cfg.wheels.arm_travel), effort="0", velocity="1")
+        elif k == robot_cfg.n_wheels:
             _wheel_link(robot, wheel, r, width)
             _fixed(robot, f"{wheel}_mount", link_name(k), wheel, (0, 0, 0))
     ra = robot_cfg.active_wheel.diameter / 2

@@ -105,7 +105,7 @@ def test_export_params_writes_the_params_file_ros_reads(tmp_path: Path) -> None:
     assert ctrl["gains"]["gain"] == pytest.approx(0.4) and ctrl["gains"]["period"] == pytest.approx(8.0)
     rules = doc["trial_supervisor"]["ros__parameters"]["rules"]
     assert rules["stuck_distance"] == pytest.approx(config.trial.stuck_distance)  # SI: 5 mm -> 0.005
-    assert rules["flip_pitch"] == pytest.approx(config.trial.flip_pitch)
+    assert rules["climb_pitch"] == pytest.approx(config.trial.climb_pitch)  # SI: 30 deg -> rad
     bad = subprocess.run(
         [SNAKE, "config", "export-params", "--controller", "nope"], capture_output=True, text=True, check=False
     )
@@ -278,18 +278,14 @@ def test_supervisor_declares_every_end_rule_with_its_descriptor(ros_context: Any
             "stuck_time",
             "stuck_distance",
             "periodic_cycles",
-            "flip_pitch",
-            "self_collision_angle",
             "stall_wait",
         ):
             assert f"rules.{rule}" in names
-        d = client.descriptors(["rules.flip_pitch", "rules.stuck_distance"])
-        assert "[rad]" in d["rules.flip_pitch"].description and "[m]" in d["rules.stuck_distance"].description
-        refused = client.put("rules.flip_pitch", 4.0)
-        assert (
-            not refused.successful
-            and "rules.flip_pitch: found 4.0; allowed: > 0 and <= 3.14159 (rad)" in refused.reason
-        )
+        d = client.descriptors(["rules.climb_pitch", "rules.stuck_distance"])
+        assert "[rad]" in d["rules.climb_pitch"].description and "[m]" in d["rules.stuck_distance"].description
+        refused = client.put("rules.max_duration", 5000.0)
+        assert not refused.successful and "rules.max_duration: found" in refused.reason
+        assert "allowed: > 0 and <= 3600 (s)" in refused.reason
         assert client.put("rules.stuck_time", 20.0).successful  # the trial has not started: the graph is not there
     finally:
         client.close()

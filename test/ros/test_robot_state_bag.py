@@ -63,10 +63,11 @@ def test_bag_holds_the_robot_description_joint_states_tf_and_markers(bag: dict[s
     assert description.data == robot_urdf(config)
     assert URDF.from_xml_string(description.data).get_root() == "base_link"
     static = {t.child_frame_id: t.header.frame_id for m in bag["/tf_static"] for t in m.transforms}
-    assert static["trackway"] == WORLD_FRAME and static["imu_link"] == "link_10" and static["wheel_1"] == "link_0"
+    assert static["trackway"] == WORLD_FRAME and static["imu_link"] == "link_10" and static["tail_wheel"] == "link_10"
     dynamic = {t.child_frame_id: t.header.frame_id for m in bag["/tf"] for t in m.transforms}
     assert dynamic["base_link"] == "trackway"
     assert {f"link_{k}" for k in range(1, 11)} <= set(dynamic)
+    assert dynamic["wheel_1"] == "link_0" and dynamic["wheel_10"] == "link_9"  # on their arms (S1.4)
     (terrain,) = bag["/markers/terrain"]
     line = terrain.markers[0]
     assert line.header.frame_id == "trackway" and len(line.points) == len(bag["/terrain"][0].x)

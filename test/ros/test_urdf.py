@@ -149,6 +149,7 @@ def test_urdf_and_mjcf_forward_kinematics_agree_on_1000_random_configurations(co
         data.qpos[qadr] = theta
         mujoco.mj_kinematics(model, data)
         q = dict(zip(names, theta, strict=True))
+        q.update({f"wheel_{k}_arm": 0.0 for k in range(1, 11)})  # arms up: the wheel at the joint, as in the MJCF
         frames = _library_fk(library, order, _base_matrix(x, z, phi0), q)
         # our own transforms (what the TF publisher sends) composed the same way
         ours = {BASE_LINK: _pose_matrix(Pose(*_as_pose(base_transform(x, z, phi0))))}
@@ -193,3 +194,31 @@ def test_base_fit_recovers_the_pose_exactly_and_spreads_quantisation(config) -> 
         assert math.remainder(fphi - phi0, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(Exception, match="finite"):
         fit_base(np.zeros(10), lengths, [math.nan] * 10 + [0.0], [0.0] * 11)
+
+
+def test_arm_drops_are_found_from_the_tracked_wheels(config) -> None:  # type: ignore[no-untyped-def]
+    from snake_core.robot_state import fit_base_and_arms
+
+    rng = np.random.default_rng(5)
+    lengths = config.robot.links.length
+    travel = config.robot.wheels.arm_travel
+    for _ in range(100):
+        theta = rng.uniform(-0.5, 0.5, 10)
+        x, z, phi0 = rng.uniform(-1, 1), rng.uniform(0, 0.5), rng.uniform(-0.5, 0.5)
+        drops = np.where(rng.random(10) < 0.5, rng.uniform(0, travel, 10), 0.0)
+        phi = np.concatenate([[0.0], -np.cumsum(theta)])
+        normal = np.stack([-np.sin(phi[:10]), np.cos(phi[:10])], axis=1)
+        model = tracked_chain_points(theta, lengths)
+        model[:10] -= drops[:, None] * normal
+        c, s = math.cos(phi0), math.sin(phi0)
+        seen = model @ np.array([[c, s], [-s, c]]) + (x, z)
+        fx, fz, fphi, found = fit_base_and_arms(theta, lengths, seen[:, 0], seen[:, 1], travel)
+        # a drop shared by every hanging wheel looks like a move of the whole body, so the pose is only
+        # known to within the arm's travel; what TF shows, joint plus drop, is the tracked wheel
+        assert abs(fx - x) < travel and abs(fz - z) < travel and abs(fphi - phi0) < 0.01
+        assert np.all((found >= 0) & (found <= travel))
+        c, s = math.cos(fphi), math.sin(fphi)
+        rebuilt = tracked_chain_points(theta, lengths)
+        rebuilt[:10] -= found[:, None] * normal
+        rebuilt = rebuilt @ np.array([[c, s], [-s, c]]) + (fx, fz)
+        assert np.abs(rebuilt - seen).max() < 5e-4

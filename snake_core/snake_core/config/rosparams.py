@@ -98,7 +98,20 @@ def validate(cls: type[Any], current: Any, changes: Mapping[str, Any], prefix: s
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(origin, f"{prefix}.{field}", repr(value), "a finite number")
         data[field] = list(value) if isinstance(value, (list, tuple)) else value
+    # parameters are SI numbers; where the schema wants a written unit, write the SI one
+    for f in dataclasses.fields(cls):
+        unit = f.metadata.get("unit")
+        if f.metadata.get("unit_required") and unit and f.name in data:
+            data[f.name] = _with_unit(data[f.name], unit)
     return load_dataclass(cls, data, origin, prefix)
+
+
+def _with_unit(value: Any, unit: str) -> Any:
+    if isinstance(value, list):
+        return [_with_unit(v, unit) for v in value]
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return f"{value!r} {unit}"
+    return value
 
 
 def params_yaml(nodes: Mapping[str, Mapping[str, Any]]) -> str:

@@ -8,6 +8,7 @@ hostile value), and the longest message.
 from __future__ import annotations
 
 import argparse
+import random
 import sys
 import tempfile
 import time
@@ -18,25 +19,32 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 
 import fuzzcases
 from _common import Figures, figure, main
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
 from snake_core.config import check_file, config_dir
 
+BATCH = 5000  # hypothesis keeps a tree of what it tried: fresh runs of this size keep memory flat
+
 
 def _run(kind: str, count: int, body: object) -> str:
-    """Run `count` cases of one kind; '' or the first failure, in one line."""
+    """Run `count` cases of one kind, in batches of fresh seeds; '' or the first failure, in one line."""
     assert callable(body)
+    done = 0
+    while done < count:
+        size = min(BATCH, count - done)
 
-    @settings(max_examples=count, database=None, deadline=None, suppress_health_check=list(HealthCheck))
-    @given(st.data())
-    def cases(data: st.DataObject) -> None:
-        body(data.draw)
+        @seed(random.getrandbits(64))
+        @settings(max_examples=size, database=None, deadline=None, suppress_health_check=list(HealthCheck))
+        @given(st.data())
+        def cases(data: st.DataObject) -> None:
+            body(data.draw)
 
-    try:
-        cases()
-    except Exception as exc:  # a failing case: the figure says so, the other kinds still run
-        return f"{kind}: {type(exc).__name__}: {str(exc)[:300]}"
+        try:
+            cases()
+        except Exception as exc:  # a failing case: the figure says so, the other kinds still run
+            return f"{kind}: {type(exc).__name__}: {str(exc)[:300]}"
+        done += size
     return ""
 
 

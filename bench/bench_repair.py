@@ -1,4 +1,4 @@
-"""Repair of damaged bags at scale: many randomly damaged copies of a real trial bag, next to reading the whole bag.
+"""Repair of damaged bags at scale: 200 randomly damaged copies each of a real trial bag, next to reading the whole bag.
 
 The bag is a P+HC trial on case i recorded by the in-process runner, re-chunked into ~40 chunks (as
 test/bringup/test_bag_repair.py does), plus a synthetic one. Each copy gets bit flips, zeroed blocks
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> Figures:
 
 
 def _extra(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--copies", type=int, default=500, help="damaged copies per bag (default 500)")
+    parser.add_argument("--copies", type=int, default=200, help="damaged copies per bag (default 200)")
 
 
 if __name__ == "__main__":

@@ -29,6 +29,8 @@ FAST = settings(
 )
 
 
+# Each case is judged by its own CPU time; the test's wall bound only guards a machine starved of CPU.
+@pytest.mark.timeout(1800)
 @settings(FAST, max_examples=5000)
 @given(st.data())
 def test_hostile_values_in_every_section(data: st.DataObject) -> None:
@@ -40,6 +42,7 @@ def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("fuzz")
 
 
+@pytest.mark.timeout(1800)
 def test_hostile_yaml_files(scratch: Path) -> None:
     @settings(FAST, max_examples=2500)
     @given(st.data())
@@ -49,6 +52,7 @@ def test_hostile_yaml_files(scratch: Path) -> None:
     run()
 
 
+@pytest.mark.timeout(1800)
 def test_hostile_argument_lists(scratch: Path) -> None:
     where = fuzzcases.places(scratch)
 

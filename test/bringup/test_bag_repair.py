@@ -189,6 +189,7 @@ def check_repair(copy: Path, expected: Counter[Key], original: Counter[Key], wha
     return sum(got.values())
 
 
+@pytest.mark.timeout(1800)  # ~20 s of CPU; the bound only guards a machine starved of CPU
 def test_repair_keeps_every_intact_chunk_of_200_damaged_copies_of_a_trial_bag(trial_bag: Path, tmp_path: Path) -> None:
     layout = layout_of(next(trial_bag.glob("*.mcap")))
     assert len(layout.chunks) >= 15

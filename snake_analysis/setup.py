@@ -23,5 +23,8 @@ setup(
         "snake.commands": [
             "analyze = snake_analysis.commands.analyze",
         ],
+        "snake.bag_commands": [
+            "export = snake_analysis.commands.export",
+        ],
     },
 )

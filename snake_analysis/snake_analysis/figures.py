@@ -1,27 +1,30 @@
-"""PNG figures in the paper's style: metric bars per controller and case (Fig. 7), 2-D histograms (Figs. 9-10), violins."""
+"""Figures in the paper's style: metric bars per controller and case (Fig. 7), 2-D histograms (Figs. 9-10), violins.
+
+Every figure goes through snake_analysis.style (palette, fonts, PDF + SVG + 300 dpi PNG). Bars are
+honest about what was run: a controller x case cell never run is marked "n/a", every bar says its n
+and shows each trial as a point.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from snake_analysis import style
 from snake_analysis.stats import Anova, Regression
+from snake_analysis.trialstats import Fit, format_p, proportion
 
 FloatArray = NDArray[np.float64]
 
 PAPER_CONTROLLERS = ("P", "P+HC", "P+HC-τ", "P+BC(A)", "P+BC(B)", "P+BC(C)", "P+HC+AP(A)", "P+HC+AP(B)")
 PAPER_CASES = ("i", "ii", "iii", "iv", "v")
-CASE_COLOURS = ("#4c72b0", "#55a868", "#c44e52", "#8172b2", "#ccb974")
+CASE_COLOURS = style.CASE_COLOURS
 
 
 class FigureError(Exception):
@@ -51,44 +54,97 @@ def order_cases(names: Sequence[str]) -> list[str]:
 
 @dataclass(frozen=True)
 class BarData:
-    """mean[c][k] and sd[c][k] for controller c and case k (NaN where no trial)."""
+    """Per-trial values of one metric in each controller x case cell.
+
+    ``values[(c, k)]`` are the trials' values in SI (finite ones only); ``ran`` the cells with any
+    trial, so a cell that ran but has no value (energy with no successful trial) reads "n=0" while a
+    cell never run reads "n/a". ``rate`` draws success rates (0/1 values) with a Wilson 95 % CI.
+    """
 
     controllers: list[str]
     cases: list[str]
-    mean: FloatArray
-    sd: FloatArray
+    values: dict[tuple[str, str], list[float]] = field(default_factory=dict)
+    ran: frozenset[tuple[str, str]] = frozenset()
+    rate: bool = False
+
+
+def _cell(values: list[float], rate: bool) -> tuple[float, float, float]:
+    """(height, low, high) of one bar; the whisker is ±1 s.d. (the paper's), or the Wilson CI for a rate."""
+    v = np.asarray(values, dtype=float)
+    if rate:
+        p = proportion(int(np.sum(v > 0.5)), int(v.size))
+        return p.rate, p.low, p.high
+    m = float(v.mean())
+    sd = float(v.std(ddof=1)) if v.size > 1 else math.nan
+    return m, m - sd, m + sd
 
 
 def bar_chart(data: BarData, title: str, ylabel: str, path: Path, scale: float = 1.0) -> Path:
-    """Grouped bars: controllers along x, one bar per case, error bars of one s.d."""
+    """Grouped bars: controllers along x, one bar per case; trials as points; n above each bar; n/a where not run."""
+    from matplotlib.patches import Patch
+
     nc, nk = len(data.controllers), len(data.cases)
     if nc == 0 or nk == 0:
         raise FigureError(f"{title}: no trials to draw")
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * nc + 2), 3.6), dpi=110)
+    fig, ax = style.figure(max(3.4, 0.75 * nc * max(1.0, nk / 2.5) + 1.6), 2.9)
     width = 0.8 / nk
     x = np.arange(nc)
+    rng = np.random.default_rng(0)  # jitter of the trial points only; fixed so the figure is reproducible
+    tops: list[float] = [0.0]
+    missing: list[float] = []
+    labels: list[tuple[float, float, str]] = []
+    handles: list[Any] = []
     for k, case in enumerate(data.cases):
-        mean = data.mean[:, k] * scale
-        sd = np.where(np.isfinite(data.sd[:, k]), data.sd[:, k] * scale, 0.0)
-        ax.bar(
-            x - 0.4 + width * (k + 0.5),
-            np.nan_to_num(mean),
-            width,
-            yerr=sd,
-            capsize=2,
-            color=CASE_COLOURS[k % len(CASE_COLOURS)],
-            label=f"case {case}",
-            error_kw={"elinewidth": 0.8},
-        )
-    ax.set_xticks(x, [canonical(c) for c in data.controllers], rotation=30, ha="right", fontsize=8)
+        colour = CASE_COLOURS[k % len(CASE_COLOURS)]
+        for i, ctrl in enumerate(data.controllers):
+            xc = x[i] - 0.4 + width * (k + 0.5)
+            vals = data.values.get((ctrl, case), [])
+            if (ctrl, case) not in data.ran:
+                missing.append(xc)
+                continue
+            if not vals:
+                labels.append((xc, 0.0, "n=0"))
+                continue
+            h, lo, hi = (v * scale for v in _cell(vals, data.rate))
+            ax.bar(xc, h, width * 0.92, color=colour, alpha=0.55, edgecolor=colour, lw=0.6)
+            if math.isfinite(lo) and math.isfinite(hi):
+                ax.errorbar(xc, h, yerr=[[h - lo], [hi - h]], fmt="none", ecolor="k", elinewidth=0.7, capsize=1.5)
+            pts = np.asarray(vals, dtype=float) * scale
+            jitter = (rng.random(pts.size) - 0.5) * width * 0.5
+            ax.plot(xc + jitter, pts, "o", ms=2.2, mfc="k", mec="white", mew=0.3, zorder=3)
+            top = max(h, float(np.nanmax(pts)), hi if math.isfinite(hi) else h)
+            tops.append(top)
+            labels.append((xc, top, f"n={len(vals)}"))
+        handles.append(Patch(facecolor=colour, alpha=0.55, edgecolor=colour, label=f"case {case}"))
+    lows = [0.0, *(min(v) * scale for v in data.values.values() if v)]
+    span = max(tops) - min(lows) or 1.0
+    for xc, top, text in labels:
+        ax.text(xc, top + 0.02 * span, text, ha="center", va="bottom", fontsize=5, rotation=90)
+    for xc in missing:
+        ax.bar(xc, 0.12 * span, width * 0.92, bottom=min(lows), fill=False, hatch="////", ec=style.MISSING, lw=0.4)
+        ax.text(xc, min(lows) + 0.14 * span, "n/a", ha="center", va="bottom", fontsize=5, rotation=90, color="0.35")
+    ax.set_ylim(min(lows) - 0.02 * span, max(tops) + 0.2 * span)
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xticks(x, [canonical(c) for c in data.controllers], rotation=30, ha="right")
     ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(fontsize=7, ncols=min(nk, 5), frameon=False, loc="upper left", bbox_to_anchor=(0, 1.18))
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    ax.set_title(title)
+    whisker = "Wilson 95 % CI" if data.rate else "±1 s.d."
+    ax.legend(
+        handles=handles,
+        frameon=False,
+        loc="upper left",
+        bbox_to_anchor=(1.0, 1.0),
+        title=f"bar: {'rate' if data.rate else 'mean'}\nwhisker: {whisker}\npoint: one trial",
+        title_fontsize=6,
+    )
+    return style.save(fig, path)
+
+
+def _fit_label(f: Fit) -> str:
+    level = f"{f.n} frames" if f.method.startswith("frame") else f"{f.groups} trials"
+    short = {"frame": "frame-pooled OLS", "mixed": "mixed model", "OLS, c": "cluster-robust OLS"}
+    name = next((v for k, v in short.items() if f.method.startswith(k)), f.method)
+    return f"{name}: slope {f.slope:.3g}, {format_p(f.p)} ({level})"
 
 
 def hist2d(
@@ -101,11 +157,14 @@ def hist2d(
     path: Path,
     reference: list[tuple[str, FloatArray, FloatArray]] | None = None,
     integer_x: bool = False,
+    fits: Sequence[Fit] = (),
 ) -> Path:
-    """Frame counts over (x, y) on a log colour scale, with the regression line and optional reference lines."""
+    """Frame counts over (x, y) on a log colour scale, with the fitted lines and optional reference lines."""
+    from matplotlib.colors import LogNorm
+
     ok = np.isfinite(x) & np.isfinite(y)
     xs, ys = x[ok], y[ok]
-    fig, ax = plt.subplots(figsize=(4.6, 3.6), dpi=110)
+    fig, ax = style.figure(4.2, 3.2)
     if xs.size:
         if integer_x:
             lo, hi = math.floor(xs.min()), math.ceil(xs.max())
@@ -113,46 +172,71 @@ def hist2d(
         else:
             xbins = np.linspace(xs.min(), xs.max() + 1e-9, 30)
         ybins = np.linspace(ys.min(), ys.max() + 1e-9, 30)
-        from matplotlib.colors import LogNorm
-
-        h = ax.hist2d(xs, ys, bins=[xbins, ybins], cmap="viridis", norm=LogNorm(), cmin=1)
+        h = ax.hist2d(xs, ys, bins=[xbins, ybins], cmap=style.SEQUENTIAL, norm=LogNorm(), cmin=1)
         fig.colorbar(h[3], ax=ax, label="frames")
     else:
         ax.text(0.5, 0.5, "no frames qualify", ha="center", va="center", transform=ax.transAxes)
-    if reg is not None and xs.size:
+    drawn = list(fits)
+    if not drawn and reg is not None:
+        drawn = [Fit("frame-pooled OLS", reg.slope, reg.intercept, reg.stderr, reg.p, reg.dof, reg.n, 0)]
+    if xs.size:
         gx = np.array([xs.min(), xs.max()])
-        ax.plot(gx, reg.slope * gx + reg.intercept, "r-", lw=1.5, label=f"fit: r²={reg.r2:.2f}, P={reg.p:.2g}")
+        for f, ls in zip(drawn[:2], ("-", "--"), strict=False):
+            ax.plot(gx, f.slope * gx + f.intercept, color=style.FIT, ls=ls, lw=1.3, label=_fit_label(f))
     for i, (label, rx, ry) in enumerate(reference or []):
-        ax.plot(rx, ry, color="k", ls=("--", ":", "-.")[i % 3], lw=1, label=label)
+        ax.plot(rx, ry, color="k", ls=(":", "-.", (0, (5, 2, 1, 2, 1, 2)))[i % 3], lw=0.9, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=9)
-    if reg is not None or reference:
-        ax.legend(fontsize=7, frameon=False)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    ax.set_title(title)
+    if drawn or reference:
+        ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(0.0, -0.18), ncols=1)
+    return style.save(fig, path)
 
 
-def violins(moving: FloatArray, stuck: FloatArray, result: Anova | None, title: str, path: Path) -> Path:
-    """Slope distributions (deg) of moving and stuck frames side by side, with the ANOVA in the title."""
+def violins(
+    moving: FloatArray,
+    stuck: FloatArray,
+    result: Anova | None,
+    title: str,
+    path: Path,
+    trial_means: tuple[FloatArray, FloatArray] | None = None,
+    fits: Sequence[Fit] = (),
+) -> Path:
+    """Slope distributions (deg) of moving and stuck frames side by side; each trial's mean as a point."""
     groups = [np.degrees(g[np.isfinite(g)]) for g in (moving, stuck)]
-    fig, ax = plt.subplots(figsize=(3.8, 3.6), dpi=110)
+    fig, ax = style.figure(3.2, 3.0)
     present = [i for i, g in enumerate(groups) if g.size >= 2]
     if present:
         parts = ax.violinplot([groups[i] for i in present], positions=present, showmeans=True, showextrema=True)
         bodies = cast(list[Any], parts["bodies"])
         for body, i in zip(bodies, present, strict=True):
-            body.set_facecolor(("#4c72b0", "#c44e52")[i])
-            body.set_alpha(0.6)
-    ax.set_xticks([0, 1], [f"moving (n={groups[0].size})", f"stuck (n={groups[1].size})"])
+            body.set_facecolor((style.MOVING, style.STUCK)[i])
+            body.set_alpha(0.5)
+        for key in ("cbars", "cmins", "cmaxes", "cmeans"):
+            if key in parts:
+                parts[key].set_color("0.25")
+                parts[key].set_linewidth(0.8)
+    if trial_means is not None:
+        for i, m in enumerate(trial_means):
+            pts = np.degrees(m[np.isfinite(m)])
+            ax.plot(
+                np.full(pts.size, i) + np.linspace(-0.08, 0.08, pts.size),
+                pts,
+                "o",
+                ms=2.5,
+                mfc="k",
+                mec="white",
+                mew=0.3,
+                label="trial mean" if i == 0 else None,
+            )
+    ax.set_xticks([0, 1], [f"moving\n(n={groups[0].size} frames)", f"stuck\n(n={groups[1].size} frames)"])
     ax.set_xlim(-0.6, 1.6)
-    ax.set_ylabel("slope β (deg, negative downhill)")
-    sub = f"F={result.f:.3g}, P={result.p:.2g}" if result is not None else "ANOVA: too few frames"
-    ax.set_title(f"{title}\n{sub}", fontsize=9)
-    ax.spines[["top", "right"]].set_visible(False)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    ax.set_ylabel(r"slope $\beta$ (°, negative downhill)")
+    lines = [
+        f"frame-pooled ANOVA: F={result.f:.3g}, {format_p(result.p)}" if result is not None else "ANOVA: too few frames"
+    ]
+    mixed = [f for f in fits if f.method.startswith("mixed")]
+    if mixed:
+        lines.append(f"mixed model ({mixed[0].groups} trials): {format_p(mixed[0].p)}")
+    ax.set_title(title + "\n" + "\n".join(lines), fontsize=7)
+    return style.save(fig, path)

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from snake_analysis.bag import BagData
 from snake_analysis.forces import ReactionForces
 from snake_analysis.timeline import Frames
+from snake_core.config import SnakeConfig
 from snake_core.profile import Profile
 
 FloatArray = NDArray[np.float64]
@@ -24,20 +25,23 @@ class MetricsError(Exception):
 
 @dataclass(frozen=True)
 class Constants:
-    """The robot constants the metrics need, in SI (from config; see docs/analysis.md)."""
+    """The robot constants the metrics need, in SI, taken from a config (see docs/analysis.md, "Provenance").
 
-    wheel_radius: float = 0.0435  # m
-    friction: float = 0.14
-    torque_constant: float = 1.78  # N*m/A
-    supply_voltage: float = 14.0  # V
-    link_length: float = 0.1  # m
-    link_mass: float = 0.25  # kg
+    There are no defaults: every number comes from the config the trial was recorded with (the bag's
+    provenance), or from the shipped config for a bag recorded before provenance existed.
+    """
+
+    wheel_radius: float  # m, robot.wheels.diameter / 2
+    friction: float  # robot.wheels.friction
+    torque_constant: float  # N*m/A, motors.torque_constant (k_tau)
+    supply_voltage: float  # V, motors.supply_voltage
+    link_length: float  # m, median of links 0..9
+    link_mass: float  # kg, median of links 0..9
+    imu_offset: float  # rad, robot.imu.offset (phi_offset, S1.2)
 
     @staticmethod
-    def from_config() -> Constants:
-        from snake_core.config import load_config
-
-        cfg = load_config()
+    def of(cfg: SnakeConfig) -> Constants:
+        """The constants of one loaded config."""
         return Constants(
             wheel_radius=cfg.robot.wheels.radius,
             friction=cfg.robot.wheels.friction,
@@ -45,7 +49,15 @@ class Constants:
             supply_voltage=cfg.motors.supply_voltage,
             link_length=float(np.median(cfg.robot.links.length[:10])),
             link_mass=float(np.median(cfg.robot.links.mass[:10])),
+            imu_offset=cfg.robot.imu.offset,
         )
+
+    @staticmethod
+    def from_config() -> Constants:
+        """The shipped config's constants (for bags without provenance)."""
+        from snake_core.config import load_config
+
+        return Constants.of(load_config())
 
 
 @dataclass(frozen=True)

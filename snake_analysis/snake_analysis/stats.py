@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -13,6 +13,7 @@ from scipy import stats as sps
 
 from snake_analysis.forces import ReactionForces, moving_average
 from snake_analysis.timeline import Frames
+from snake_analysis.trialstats import Fit, fits
 from snake_core.config.robot import N_WHEELS
 
 FloatArray = NDArray[np.float64]
@@ -182,7 +183,13 @@ def ideal_torque(force_z: FloatArray, n_f: int, n_b: int, link_length: float, li
 
 @dataclass(frozen=True)
 class StatsSummary:
-    """The S3.3 tests on pooled frames; a test with too little data is None with the reason in notes."""
+    """The S3.3 tests on pooled frames (the paper's form) and grouped by trial.
+
+    A test with too little data is None with the reason in notes. ``by_trial`` holds, per test name
+    (the keys of TESTS), the frame-pooled OLS, the mixed model and the cluster-robust fit
+    (snake_analysis.trialstats); for the moving-vs-stuck tests x is the moving indicator (1 moving,
+    0 stuck), so the slope is the difference of the mean slopes, moving minus stuck.
+    """
 
     suspended_force: Regression | None
     suspended_torque: Regression | None
@@ -190,10 +197,20 @@ class StatsSummary:
     slope_max_force: Anova | None
     slope_steepest: Anova | None
     notes: tuple[str, ...]
+    by_trial: dict[str, list[Fit]] = field(default_factory=dict)
 
 
-def summarize(pooled: FrameStats) -> StatsSummary:
-    """Run the three regressions and two ANOVAs of S3.3."""
+TESTS = (
+    "suspended_links_no_contact_vs_end_force",
+    "suspended_links_negative_torque_vs_end_force",
+    "max_torque_vs_nearest_wheel_force",
+    "slope_under_largest_vertical_force_moving_vs_stuck",
+    "steepest_slope_in_contact_moving_vs_stuck",
+)
+
+
+def summarize(pooled: FrameStats, trial: NDArray[Any] | None = None) -> StatsSummary:
+    """Run the three regressions and two ANOVAs of S3.3; with ``trial`` (one label per frame), also by trial."""
     notes: list[str] = []
 
     def reg(name: str, x: FloatArray, y: FloatArray) -> Regression | None:
@@ -210,6 +227,21 @@ def summarize(pooled: FrameStats) -> StatsSummary:
             notes.append(f"{name}: {exc}")
             return None
 
+    by_trial: dict[str, list[Fit]] = {}
+    if trial is not None:
+        moving = pooled.moving.astype(float)
+        pairs = (
+            (pooled.suspended_links_force, pooled.end_force_force),
+            (pooled.suspended_links_torque, pooled.end_force_torque),
+            (pooled.nearest_force, pooled.max_torque),
+            (moving, pooled.slope_max_force),
+            (moving, pooled.slope_steepest),
+        )
+        for name, (x, y) in zip(TESTS, pairs, strict=True):
+            found, why = fits(x, y, trial)
+            by_trial[name] = found
+            notes += [f"{name} by trial: {w}" for w in why if "frames with varying x" not in w]
+            notes += [f"{name}, {f.method}: {f.note}" for f in found if f.note]
     return StatsSummary(
         reg("suspended links (no contact) vs end force", pooled.suspended_links_force, pooled.end_force_force),
         reg("suspended links (negative torques) vs end force", pooled.suspended_links_torque, pooled.end_force_torque),
@@ -217,6 +249,7 @@ def summarize(pooled: FrameStats) -> StatsSummary:
         av("slope under the largest vertical force, moving vs stuck", pooled.slope_max_force),
         av("steepest slope in contact, moving vs stuck", pooled.slope_steepest),
         tuple(notes),
+        by_trial,
     )
 
 

@@ -71,6 +71,7 @@ class SyntheticTrial:
     )
     omit: tuple[str, ...] = ()  # topics to leave out of the bag
     write_result: bool = True
+    custom_data: dict[str, str] = field(default_factory=dict)  # metadata.yaml custom_data, e.g. provenance()
 
 
 TYPES = {
@@ -228,6 +229,8 @@ def write_bag(bag_dir: Path, spec: SyntheticTrial) -> None:
     events.sort()
     writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in spec.custom_data.items():
+        writer.set_custom_data(key, value)
     with writer:
         conns = {
             topic: writer.add_connection(topic, typ, typestore=store)

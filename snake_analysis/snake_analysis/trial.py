@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,11 @@ class TrialMetrics:
     frames: int
     path: str
     notes: str  # "; "-joined
+    constants_from: str = ""  # "bag" (its recorded config) or "shipped config" (a bag without provenance)
+    config_digest: str = ""  # of the config the trial ran with (bag metadata, else result.json)
+    git_describe: str = ""  # code version that recorded the trial ("" when not recorded)
+    seeds: str = ""  # JSON object of the recorded seeds ("" when not recorded)
+    torque_constant: float = math.nan  # N*m/A, the k_tau the metrics used
 
     @staticmethod
     def columns() -> list[str]:
@@ -59,6 +64,9 @@ class TrialAnalysis:
     frames: Frames
     forces: ReactionForces | None
     stats: FrameStats
+    profile: Profile | None = None
+    constants: Constants | None = None
+    provenance: dict[str, str] = field(default_factory=dict)  # the bag's custom_data
 
 
 @dataclass(frozen=True)
@@ -110,6 +118,8 @@ def _num(value: Any, default: float) -> float:
 
 _CONSTANTS: list[Constants] = []
 
+NO_PROVENANCE = "recorded before provenance: analysed with the shipped config's constants"
+
 
 def default_constants() -> Constants:
     """Constants from the shipped config, loaded once per process."""
@@ -118,17 +128,54 @@ def default_constants() -> Constants:
     return _CONSTANTS[0]
 
 
+def custom_data(bag_dir: Path) -> dict[str, str]:
+    """The bag's metadata.yaml custom_data (the recorder's trial metadata and provenance); {} when none."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load((bag_dir / "metadata.yaml").read_text(encoding="utf-8"))
+        raw = doc["rosbag2_bagfile_information"].get("custom_data") or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
+        raise TrialError(f"{bag_dir / 'metadata.yaml'}: not a readable rosbag2 metadata.yaml ({exc})") from exc
+    return {str(k): str(v) for k, v in raw.items()} if isinstance(raw, dict) else {}
+
+
+def recorded_constants(bag_dir: Path, meta: dict[str, str]) -> tuple[Constants, str | None]:
+    """The constants of the config the bag was recorded with; the shipped config's and a warning without one."""
+    from snake_core.config import ConfigError
+    from snake_core.provenance import CONFIG_YAML, ProvenanceError, recorded_config
+
+    if not meta.get(CONFIG_YAML):
+        return default_constants(), f"{bag_dir}: {NO_PROVENANCE}"
+    try:
+        return Constants.of(recorded_config(meta, str(bag_dir / "metadata.yaml"))), None
+    except (ProvenanceError, ConfigError) as exc:
+        return default_constants(), f"{exc}: analysed with the shipped config's constants"
+
+
 def load_trial(path: Path, constants: Constants | None = None) -> TrialAnalysis:
-    """Analyse one trial or bag directory; raises TrialError naming the bad file."""
-    k = constants or default_constants()
+    """Analyse one trial or bag directory; raises TrialError naming the bad file.
+
+    The robot constants (k_tau, supply voltage, wheel radius, friction, link length and mass) come from
+    the config recorded in the bag; ``constants`` overrides them (tests, benchmarks). A bag without a
+    recorded config is analysed with the shipped config and a warning in its notes.
+    """
     where = locate(path)
     result = read_result(where.result) if where.result is not None else {}
+    meta = custom_data(where.bag)
+    notes: list[str] = []
+    if constants is not None:
+        k, source = constants, "caller"
+    else:
+        k, warning = recorded_constants(where.bag, meta)
+        source = "bag" if warning is None else "shipped config"
+        if warning is not None:
+            notes.append(warning)
     try:
         bag = read_bag(where.bag)
         frames = align(bag)
     except (BagError, TimelineError) as exc:
         raise TrialError(str(exc)) from exc
-    notes: list[str] = []
     if where.result is None:
         notes.append(f"{where.directory / 'result.json'} missing: success, stalls and duration unknown")
     profile: Profile | None = None
@@ -164,8 +211,13 @@ def load_trial(path: Path, constants: Constants | None = None) -> TrialAnalysis:
         frames=perf.frames,
         path=str(where.directory),
         notes="; ".join([*notes, *perf.notes]),
+        constants_from=source,
+        config_digest=meta.get("config_digest", str(result.get("config_digest", ""))),
+        git_describe=meta.get("git_describe", ""),
+        seeds=meta.get("seeds", ""),
+        torque_constant=k.torque_constant,
     )
-    return TrialAnalysis(metrics, frames, rf, st)
+    return TrialAnalysis(metrics, frames, rf, st, profile, k, meta)
 
 
 def _empty_stats(frames: Frames) -> FrameStats:

@@ -52,7 +52,7 @@ def test_an_cli_help() -> None:
 
 def test_an_cli_folder_writes_every_figure_and_the_report(campaign: Path) -> None:
     out_dir = campaign / "out"
-    res = run(["analyze", str(campaign / "trials"), "--out", str(out_dir)])
+    res = run(["analyze", str(campaign / "trials"), "--out", str(out_dir), "--formats", "png", "--no-pictures"])
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
     for name in FIGURES:
@@ -81,9 +81,14 @@ def test_an_cli_folder_writes_every_figure_and_the_report(campaign: Path) -> Non
         if energy:
             assert float(g["energy_mean"]) == pytest.approx(np.mean(energy))
     with (out_dir / "statistics.csv").open() as fh:
-        stats = {r["test"]: r for r in csv.DictReader(fh)}
-    assert len(stats) == 5
-    assert int(stats["max_torque_vs_nearest_wheel_force"]["dof"]) > 100
+        stats = {(r["test"], r["method"].split(",")[0].split(" (")[0]): r for r in csv.DictReader(fh)}
+    assert len({t for t, _ in stats}) == 5
+    torque = "max_torque_vs_nearest_wheel_force"
+    # the paper's frame-pooled form counts frames; the trial-level fits count the 8 trials
+    assert int(stats[(torque, "frame-pooled OLS")]["dof"]) > 100
+    assert int(stats[(torque, "OLS")]["dof"]) == 7 and int(stats[(torque, "OLS")]["trials"]) == 8
+    assert int(stats[(torque, "mixed model")]["trials"]) == 8
+    assert float(stats[(torque, "mixed model")]["p"]) > float(stats[(torque, "frame-pooled OLS")]["p"])
 
 
 def test_an_cli_bad_input_is_skipped_with_the_file_named(campaign: Path, tmp_path: Path) -> None:
@@ -96,7 +101,7 @@ def test_an_cli_bad_input_is_skipped_with_the_file_named(campaign: Path, tmp_pat
     (root / "orphan" / "result.json").unlink()
     shutil.copytree(campaign / "trials" / "P+HC_i_s0001", root / "garbled")
     (root / "garbled" / "result.json").write_text("{not json")
-    res = run(["analyze", str(root), "--out", str(tmp_path / "out")])
+    res = run(["analyze", str(root), "--out", str(tmp_path / "out"), "--formats", "png", "--no-pictures"])
     assert res.returncode == 0
     assert "Traceback" not in res.stderr
     assert str(root / "truncated" / "bag") in res.stderr
@@ -105,6 +110,11 @@ def test_an_cli_bad_input_is_skipped_with_the_file_named(campaign: Path, tmp_pat
     assert "analysed 1 trial" in res.stdout
     md = (tmp_path / "out" / "report.md").read_text()
     assert "Skipped" in md and "truncated" in md
+
+
+def test_an_cli_bad_format_is_the_subcommands_error() -> None:
+    res = run(["analyze", ".", "--formats", "png,jpeg"])
+    assert res.returncode == 2 and "snake analyze: error: argument --formats" in res.stderr and "jpeg" in res.stderr
 
 
 def test_an_cli_nothing_to_analyse_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -117,7 +127,7 @@ def test_an_cli_nothing_to_analyse_exits_1(tmp_path: Path, capsys: pytest.Captur
 
 
 def test_an_cli_single_trial_api(campaign: Path, tmp_path: Path) -> None:
-    report = analyze_folder(campaign / "trials" / "P_ii_s0001", tmp_path / "one")
+    report = analyze_folder(campaign / "trials" / "P_ii_s0001", tmp_path / "one", pictures=False, formats=("png",))
     assert len(report.trials) == 1 and report.trials[0].controller == "P"
     assert report.html is not None and report.html.is_file()
     assert set(report.figures) >= {"success", "energy", "torque_force", "slope_steepest"}

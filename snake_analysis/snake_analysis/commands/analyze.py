@@ -11,6 +11,15 @@ from snake_core.argtypes import out_dir
 HELP = "analyse trial bags: the paper's metrics (S3.1, S4), S3.3 statistics, CSV, figures and a report"
 
 
+def figure_formats(text: str) -> tuple[str, ...]:
+    """One --formats item: a comma-separated list of pdf, svg, png."""
+    items = tuple(f for f in text.replace(",", " ").split() if f)
+    bad = [f for f in items if f not in ("pdf", "svg", "png")]
+    if bad or not items:
+        raise argparse.ArgumentTypeError(f"{text!r}: choose from pdf, svg, png")
+    return items
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "path",
@@ -25,6 +34,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="where to write CSV, PNG and report.md/report.html (default: BAG_OR_DIR/analysis)",
     )
     parser.add_argument("--quiet", action="store_true", help="print only problems")
+    parser.add_argument(
+        "--formats",
+        nargs="+",
+        type=figure_formats,
+        default=[("pdf", "svg", "png")],
+        metavar="FMT",
+        help="figure files to write, space- or comma-separated, from pdf svg png (default: all; png always)",
+    )
+    parser.add_argument(
+        "--no-pictures", action="store_true", help="skip the side view of the first trial of each controller and case"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -34,7 +54,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"snake analyze: skipped {path}: {why}", file=sys.stderr)
 
     try:
-        report = analyze_folder(args.path, args.out, on_skip=skip)
+        formats = tuple(f for item in args.formats for f in item)
+        report = analyze_folder(args.path, args.out, on_skip=skip, pictures=not args.no_pictures, formats=formats)
     except ReportError as exc:
         print(f"snake analyze: {exc}", file=sys.stderr)
         return 1

@@ -99,7 +99,7 @@ class TrialSpec:
 
     @property
     def trial_dir(self) -> Path:
-        return self.out / self.trial_id
+        return self.out / trial_id(self.controller, self.case, self.seed).folder
 
 
 @dataclass

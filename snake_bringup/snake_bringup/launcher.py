@@ -102,15 +102,19 @@ class TrialPlan:
     run_name: str = ""  # the trial's folder under ``out``; see claim_folder()
 
     @property
+    def folder(self) -> str:
+        return trial_id(self.controller, self.case, self.seed).folder
+
+    @property
     def trial_dir(self) -> Path:
-        return self.out / (self.run_name or self.trial_id)
+        return self.out / (self.run_name or self.folder)
 
     def claim_folder(self) -> Path:
         """A folder of its own for this run: a bag is never overwritten, so a repeat gets a suffix."""
-        name, n = self.trial_id, 1
+        name, n = self.folder, 1
         while (self.out / name).exists():
             n += 1
-            name = f"{self.trial_id}-{n}"
+            name = f"{self.folder}-{n}"
         self.run_name = name
         self.trial_dir.mkdir(parents=True)
         return self.trial_dir
@@ -122,7 +126,7 @@ class TrialPlan:
             common["config_dir"] = str(self.config_dir)
         start = self.start or ("settle" if sim else "climb")
         ident = trial_id(self.controller, self.case, self.seed)
-        metadata = bag_metadata(ident, config, hardware=self.hardware, runner="ros")
+        metadata = bag_metadata(ident, config, hardware=self.hardware, runner="ros", config_dir=self.config_dir)
         specs = []
         if self.record:
             specs.append(

@@ -57,10 +57,10 @@ def write_pictures(trial_dir: Path, config: SnakeConfig, gif: bool = True) -> li
     def draw_terrain(ax: object) -> None:
         ax.fill_between(tx[keep], tz[keep], -0.05, color="#a0785a", alpha=0.8, lw=0)  # type: ignore[attr-defined]
         ax.axvline(terrain.finish_x, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
-        ax.set_xlim(x_lo, x_hi)  # type: ignore[attr-defined]
+        ax.set_xlim(x_hi, x_lo)  # type: ignore[attr-defined]  # head on the left (docs/conventions.md)
         ax.set_ylim(-0.02, max(0.25, float(np.nanmax(z)) + 0.08))  # type: ignore[attr-defined]
         ax.set_aspect("equal")  # type: ignore[attr-defined]
-        ax.set_xlabel("x (m)")  # type: ignore[attr-defined]
+        ax.set_xlabel("x (m), forward is to the left")  # type: ignore[attr-defined]
         ax.set_ylabel("z (m)")  # type: ignore[attr-defined]
 
     title = f"{result.controller}, case {result.case}: {result.outcome} ({result.reason})" if result else trial_dir.name

@@ -120,7 +120,7 @@ class SupervisorNode(Node):
             raise NodeError(f"parameter start: {exc}") from exc
         self.trial = self.engine.trial
         trial_dir = str(p("trial_dir").value)
-        self.trial_dir = Path(trial_dir) if trial_dir else Path("runs") / self.trial_id
+        self.trial_dir = Path(trial_dir) if trial_dir else Path("runs") / ident.folder
         self.finished = False
         self.exit_code = EXIT_ABORTED
         self.wall_start = time.monotonic()

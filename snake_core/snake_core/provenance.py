@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import platform
@@ -62,8 +63,12 @@ def sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+@functools.cache
 def git_describe(where: Path | None = None) -> tuple[str, bool]:
-    """(``git describe --always --dirty``, dirty flag) of the checkout holding ``where``; ("unknown", False) outside one."""
+    """(``git describe --always --dirty``, dirty flag) of the checkout holding ``where``; ("unknown", False) outside one.
+
+    Asked once per process: a campaign's thousand trials run one code version.
+    """
     here = where or Path(__file__).resolve().parent
     try:
         out = subprocess.run(
@@ -81,15 +86,20 @@ def git_describe(where: Path | None = None) -> tuple[str, bool]:
     return text, text.endswith("-dirty")
 
 
-def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str]:
-    """Installed version of each distribution ("absent" when not installed) and of Python."""
-    versions = {"python": platform.python_version()}
+@functools.cache
+def _versions(names: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    out = [("python", platform.python_version())]
     for name in names:
         try:
-            versions[name] = metadata.version(name)
+            out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
-            versions[name] = "absent"
-    return versions
+            out.append((name, "absent"))
+    return tuple(out)
+
+
+def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str]:
+    """Installed version of each distribution ("absent" when not installed) and of Python (looked up once)."""
+    return dict(_versions(names))
 
 
 def provenance(config: SnakeConfig, config_dir: Path | None, seeds: Mapping[str, int]) -> dict[str, str]:

@@ -99,3 +99,24 @@ def test_an_prov_report_shows_commit_digest_seeds_and_warns_for_old_bags(
     html = (tmp_path / "out" / "report.html").read_text()
     assert "class='warn'" in html and meta["config_digest"] in html
     assert {t.constants_from for t in report.trials} == {"bag", "shipped config"}
+
+
+def test_an_prov_twin_trial_recorded_with_an_overlay_is_analysed_with_its_k_tau(
+    tmp_path: Path, overlay_config: object
+) -> None:
+    """The whole path: the engine's bag metadata carries the overlay's config, the analysis uses its k_tau."""
+    from snake_bringup.engine import bag_metadata, trial_id
+    from snake_bringup.inprocess import TrialSpec, run_trial
+
+    ident = trial_id("P+BC(A)", "i", 0)
+    assert ident.folder == "p-bc-a_i_s0000" and ident.name == "P+BC(A)_i_s0000"
+    meta = bag_metadata(ident, overlay_config, hardware="sim", runner="in-process")  # type: ignore[arg-type]
+    assert meta[CONFIG_SHA256] == sha256(meta[CONFIG_YAML]) and seeds_of(meta) == {"trial": 0}
+    run_trial(TrialSpec("P+BC(A)", "i", 0, tmp_path, max_duration=1.5), overlay_config)  # type: ignore[arg-type]
+    trial = tmp_path / "p-bc-a_i_s0000"  # a folder name a shell needs no quotes for ...
+    assert json.loads((trial / "result.json").read_text())["trial_id"] == "P+BC(A)_i_s0000"  # ... the paper's name
+    a = load_trial(trial)
+    assert a.metrics.constants_from == "bag" and a.metrics.torque_constant == 2.5
+    assert a.metrics.controller == "P+BC(A)" and a.metrics.git_describe == meta[GIT_DESCRIBE]
+    peak = float(np.nanmax(np.abs(a.frames.current[:, :9])))
+    assert peak > 0 and a.metrics.max_torque == pytest.approx(2.5 * peak)

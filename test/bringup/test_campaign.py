@@ -72,8 +72,8 @@ def test_a_campaign_resumes_where_it_stopped(tmp_path: Path) -> None:
     )
     assert first.returncode == 0, first.stderr
     # a trial that was cut short (no result) and one that finished
-    (out / "P_i_s0001" / "result.json").unlink()
-    before = (out / "P_i_s0000" / "result.json").stat().st_mtime_ns
+    (out / "p_i_s0001" / "result.json").unlink()
+    before = (out / "p_i_s0000" / "result.json").stat().st_mtime_ns
     second = snake(
         "campaign",
         "--controllers",
@@ -91,7 +91,7 @@ def test_a_campaign_resumes_where_it_stopped(tmp_path: Path) -> None:
     assert second.returncode == 0, second.stderr
     assert "P_i_s0000 resumed" in second.stderr
     assert "P_i_s0001 failure" in second.stderr
-    assert (out / "P_i_s0000" / "result.json").stat().st_mtime_ns == before
+    assert (out / "p_i_s0000" / "result.json").stat().st_mtime_ns == before
     assert finished(plan(["P"], ["i"], 2, out)[1]) is not None
 
 

@@ -36,7 +36,7 @@ def test_trial_started_by_climbing_through_the_graph(tmp_path: Path) -> None:
         [*cmd, "--out", str(tmp_path), "--no-picture"], capture_output=True, text=True, timeout=240, check=False
     )
     assert run.returncode == 0, run.stdout + run.stderr
-    trial = tmp_path / "P_i_s0000"
+    trial = tmp_path / "p_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["reason"] == "maximum trial duration reached", result
     assert result["duration"] == pytest.approx(3.0, abs=0.15)

@@ -24,7 +24,7 @@ def test_a_short_trial_leaves_a_bag_and_a_result(tmp_path: Path, config: SnakeCo
     from snake_analysis.bag import snake_typestore
 
     result = run_trial(TrialSpec("P+HC", "ii", 3, tmp_path, max_duration=4.0), config)
-    trial = tmp_path / "P+HC_ii_s0003"
+    trial = tmp_path / "p-hc_ii_s0003"
     on_disk = json.loads((trial / "result.json").read_text())
     assert on_disk["outcome"] == result.outcome == "failure"
     assert on_disk["reason"] == "maximum trial duration reached"

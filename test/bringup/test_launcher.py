@@ -25,7 +25,7 @@ def test_twin_trial_nodes_and_parameters(tmp_path: Path) -> None:
     assert specs["mock_hardware_node"]["use_sim_time"] is False  # the twin is the clock
     assert all(specs[n]["use_sim_time"] is True for n in ("recorder_node", "controller_node", "supervisor_node"))
     assert specs["supervisor_node"]["start"] == "settle" and specs["supervisor_node"]["trial_dir"] == str(
-        tmp_path / "P+BC(A)_v_s0007"
+        tmp_path / "p-bc-a_v_s0007"
     )
     meta = json.loads(str(specs["recorder_node"]["metadata"]))
     assert (
@@ -46,7 +46,7 @@ def test_a_repeated_trial_gets_its_own_folder(tmp_path: Path) -> None:
     first = TrialPlan("P", "i", out=tmp_path).claim_folder()
     second = TrialPlan("P", "i", out=tmp_path).claim_folder()
     third = TrialPlan("P", "i", out=tmp_path).claim_folder()
-    assert [first.name, second.name, third.name] == ["P_i_s0000", "P_i_s0000-2", "P_i_s0000-3"]
+    assert [first.name, second.name, third.name] == ["p_i_s0000", "p_i_s0000-2", "p_i_s0000-3"]
 
 
 def test_node_arguments_are_ros_parameters() -> None:

@@ -62,7 +62,7 @@ def test_robot_trial_against_emulators_holds_at_the_end(
 
     config_dir, chain, _board = robot
     run = run_trial(config_dir, tmp_path / "runs", [])
-    trial = tmp_path / "runs" / "P_i_s0000"
+    trial = tmp_path / "runs" / "p_i_s0000"
     assert run.returncode == 0, (
         run.stdout + run.stderr + "".join(p.read_text()[-1500:] for p in (trial / "logs").glob("*.log"))
     )

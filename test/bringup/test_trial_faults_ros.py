@@ -136,7 +136,7 @@ def test_a_fault_or_an_intruder_ends_the_trial_named(tmp_path: Path, intruder: I
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 1, out  # an aborted trial
-    trial = tmp_path / "P_i_s0000"
+    trial = tmp_path / "p_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["outcome"] == "aborted" and result["reason"].startswith(reason), result
     assert result["fault"] == fault

@@ -123,7 +123,7 @@ def test_short_twin_trial_through_the_graph(tmp_path: Path, listener: Listener) 
         check=False,
     )
     assert run.returncode == 0, run.stdout + run.stderr
-    trial = tmp_path / "P+HC_i_s0000"
+    trial = tmp_path / "p-hc_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["outcome"] == "failure" and result["reason"] == "maximum trial duration reached"
     assert result["duration"] == pytest.approx(6.0, abs=0.15)
@@ -182,7 +182,7 @@ def test_ctrl_c_leaves_a_complete_bag_and_says_so(tmp_path: Path, listener: List
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 1, out  # an aborted trial
-    trial = tmp_path / "P_ii_s0000"
+    trial = tmp_path / "p_ii_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["outcome"] == "aborted" and result["reason"] == "interrupted (SIGINT)"
     assert result["duration"] > 0.5
@@ -228,10 +228,10 @@ def test_a_node_that_dies_ends_the_trial_safely_and_says_which(tmp_path: Path, l
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 1, out
-    result = json.loads((tmp_path / "P+HC_i_s0000" / "result.json").read_text())
+    result = json.loads((tmp_path / "p-hc_i_s0000" / "result.json").read_text())
     assert result["outcome"] == "aborted"
     assert "controller_node exited with code -9" in result["reason"]
-    assert read_with_mcap(tmp_path / "P+HC_i_s0000" / "bag")["/motor_states"] > 10  # closed and complete
+    assert read_with_mcap(tmp_path / "p-hc_i_s0000" / "bag")["/motor_states"] > 10  # closed and complete
 
 
 def test_a_killed_launcher_takes_its_nodes_with_it(tmp_path: Path, listener: Listener) -> None:

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from snake_core import __version__
 from snake_core.config import SnakeConfig
+from snake_core.names import trial_slug
+from snake_core.provenance import provenance
 
 RESULT_SCHEMA = 1
 RESULT_FILE = "result.json"
@@ -53,6 +55,11 @@ class TrialId:
     def name(self) -> str:
         return f"{self.controller}_{self.case}_s{self.seed:04d}"
 
+    @property
+    def folder(self) -> str:
+        """The trial folder's name, a slug a shell needs no quotes for ('p-bc-a_i_s0000'); records keep ``name``."""
+        return trial_slug(self.controller, self.case, self.seed)
+
     def __str__(self) -> str:
         return self.name
 
@@ -63,10 +70,21 @@ def trial_id(controller: str, case: str, seed: int) -> TrialId:
 
 
 def bag_metadata(
-    ident: TrialId, config: SnakeConfig, *, hardware: str, runner: str, started_at: str | None = None
+    ident: TrialId,
+    config: SnakeConfig,
+    *,
+    hardware: str,
+    runner: str,
+    started_at: str | None = None,
+    config_dir: Path | None = None,
 ) -> dict[str, str]:
-    """The trial's record in its bag (MCAP metadata ``trial``; docs/interfaces.md), every value a string."""
+    """The trial's record in its bag (MCAP metadata ``trial``; docs/interfaces.md), every value a string.
+
+    With the provenance of contract 3 (snake_core.provenance): the resolved config and its digest, the
+    code version, package versions and seeds, so the analysis never needs the shipped config.
+    """
     return {
+        **provenance(config, config_dir, {"trial": ident.seed}),
         "trial_id": ident.name,
         "controller": ident.controller,
         "case": ident.case,

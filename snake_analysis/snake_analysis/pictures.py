@@ -62,8 +62,10 @@ def trial_picture(
     top = float(np.nanmax(mag[picks])) if mag is not None and np.isfinite(mag[picks]).any() else 1.0
     norm = Normalize(0.0, max(top, 1e-6))
     cmap = colormaps[style.MAGNITUDE]
-    fig, axes = style.figure(
-        6.4, 1.0 * picks.size + 0.5, nrows=picks.size, ncols=1, sharex=True, squeeze=False, layout="constrained"
+    fig, axes = style.figure(6.4, 1.0 * picks.size + 0.5, nrows=picks.size, ncols=1, sharex=True, squeeze=False)
+    # placed by hand: constrained layout costs more than the drawing itself here
+    fig.subplots_adjust(
+        left=0.09, right=0.84, top=1 - 0.35 / fig.get_figheight(), bottom=0.45 / fig.get_figheight(), hspace=0.12
     )
     for ax, i in zip(axes[:, 0], picks, strict=True):
         if profile is not None:
@@ -109,6 +111,11 @@ def trial_picture(
     axes[-1, 0].set_xlabel(r"$x$ (m), forward is to the left")
     if forces is not None:
         sm = cm.ScalarMappable(norm=norm, cmap=cmap)
-        fig.colorbar(sm, ax=axes[:, 0].tolist(), label=r"$|F_r|$ (N), arrow: $F_r$ on the wheel", shrink=0.8)
+        top_ax, low_ax = axes[0, 0], axes[-1, 0]
+        top_ax.apply_aspect()
+        low_ax.apply_aspect()
+        hi_box, lo_box = top_ax.get_position(), low_ax.get_position()  # after the equal aspect shrank them
+        cax = fig.add_axes((hi_box.x1 + 0.02, lo_box.y0, 0.018, hi_box.y1 - lo_box.y0))
+        fig.colorbar(sm, cax=cax, label=r"$|F_r|$ (N), arrow: $F_r$ on the wheel")
     fig.suptitle(title, fontsize=8)
     return style.save(fig, stem)

@@ -581,7 +581,7 @@ def _sections(
         (
             "Trial pictures",
             [
-                "The first trial of each controller and case, seen from the robot's left side with the head on the "
+                f"The first trial of each controller (then of further cases, {MAX_PICTURES} at most), seen from the robot's left side with the head on the "
                 "left (docs/conventions.md): forward (+x) is to the left. Arrows: the terrain reaction force F_r on "
                 "each wheel (S3.2), coloured by its magnitude; times on the trial clock (s since the analysed span began)."
             ],
@@ -656,7 +656,7 @@ def analyze_folder(
 
     Each trial is analysed with the constants of the config recorded in its bag (``constants``
     overrides that). Bad trials are skipped with their reason (``on_skip`` hears each); ReportError if
-    none is left. ``pictures`` draws a side view of the first trial of each controller and case;
+    none is left. ``pictures`` draws side views of the first trial of each controller (MAX_PICTURES at most);
     ``formats`` are the figure files written (the PNG always, the report embeds it).
     """
     try:
@@ -722,11 +722,17 @@ def analyze_folder(
     return report
 
 
-def _pictures(out: Path, first: dict[tuple[str, str], TrialAnalysis]) -> dict[str, Path]:
+MAX_PICTURES = 8
+
+
+def _pictures(out: Path, first: dict[tuple[str, str], TrialAnalysis], limit: int = MAX_PICTURES) -> dict[str, Path]:
+    """Side views of the first trial of each controller (its first case), then of further cells, up to ``limit``."""
     drawn: dict[str, Path] = {}
     ctrl = fg.order_controllers([c for c, _ in first])
     cases = fg.order_cases([k for _, k in first])
-    for key in sorted(first, key=lambda ck: (ctrl.index(ck[0]), cases.index(ck[1]))):
+    cells = sorted(first, key=lambda ck: (ctrl.index(ck[0]), cases.index(ck[1])))
+    leads = [next(c for c in cells if c[0] == name) for name in ctrl]
+    for key in [*leads, *[c for c in cells if c not in leads]][:limit]:
         a = first[key]
         m = a.metrics
         if a.constants is None:

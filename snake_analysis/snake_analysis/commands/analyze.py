@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="figure files to write, space- or comma-separated, from pdf svg png (default: all; png always)",
     )
     parser.add_argument(
-        "--no-pictures", action="store_true", help="skip the side view of the first trial of each controller and case"
+        "--no-pictures", action="store_true", help="skip the side views of the first trial of each controller"
     )
 
 

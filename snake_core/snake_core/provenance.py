@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -11,6 +12,7 @@ import typing
 from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -54,9 +56,36 @@ class ProvenanceError(Exception):
     """A bag's provenance is absent, incomplete or does not match its own digest."""
 
 
+def _tagged(obj: Any) -> Any:
+    """to_plain, except that a quantity whose loader refuses a plain number is written with its SI unit."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out = {}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            unit = f.metadata.get("unit")
+            if f.metadata.get("unit_required") and unit:
+                out[f.name] = _with_unit(value, unit)
+            else:
+                out[f.name] = _tagged(value)
+        return out
+    if isinstance(obj, (list, tuple)):
+        return [_tagged(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: _tagged(v) for k, v in obj.items()}
+    return to_plain(obj)
+
+
+def _with_unit(value: Any, unit: str) -> Any:
+    if isinstance(value, (list, tuple)):
+        return [_with_unit(v, unit) for v in value]
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value != 0:
+        return f"{float(value)!r} {unit}"  # repr round-trips the double exactly
+    return value
+
+
 def config_yaml(config: SnakeConfig) -> str:
-    """The resolved config (every section, SI units) as YAML: what the trial actually ran with."""
-    return str(yaml.safe_dump(to_plain(config), sort_keys=True, default_flow_style=None, width=120))
+    """The resolved config (every section, SI units) as YAML that the config loader reads back to the same values."""
+    return str(yaml.safe_dump(_tagged(config), sort_keys=True, default_flow_style=None, width=120))
 
 
 def sha256(text: str) -> str:

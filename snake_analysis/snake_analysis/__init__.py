@@ -2,8 +2,22 @@
 
 from __future__ import annotations
 
-from snake_analysis.report import GroupSummary, Report, ReportError, analyze_folder
-from snake_analysis.trial import TrialAnalysis, TrialError, TrialMetrics, analyze_trial, load_trial
+import importlib
+from typing import Any
+
+# Resolved on first use (PEP 562): `snake --help` imports snake_analysis.commands, which must not pull
+# in matplotlib, scipy and statsmodels just to describe its options.
+_EXPORTS = {
+    "GroupSummary": "snake_analysis.report",
+    "Report": "snake_analysis.report",
+    "ReportError": "snake_analysis.report",
+    "analyze_folder": "snake_analysis.report",
+    "TrialAnalysis": "snake_analysis.trial",
+    "TrialError": "snake_analysis.trial",
+    "TrialMetrics": "snake_analysis.trial",
+    "analyze_trial": "snake_analysis.trial",
+    "load_trial": "snake_analysis.trial",
+}
 
 __all__ = [
     "GroupSummary",
@@ -16,3 +30,9 @@ __all__ = [
     "analyze_trial",
     "load_trial",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'snake_analysis' has no attribute {name!r}")

@@ -7,14 +7,15 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from snake_analysis.bag import BagError, read_bag
-from snake_analysis.timeline import FRAME_RATE, Frames, TimelineError, align
-from snake_analysis.trial import TrialError, locate
 from snake_core.config.robot import N_LINKS, N_PITCH, N_WHEELS
+
+if TYPE_CHECKING:
+    from snake_analysis.timeline import Frames
 
 FloatArray = NDArray[np.float64]
 
@@ -87,6 +88,11 @@ def table(frames: Frames, topics: Sequence[str], meta: dict[str, str]) -> Table:
 
 def load(path: Path, topics: Sequence[str]) -> Table:
     """Read and align a trial or bag directory; ExportError naming the file on bad input."""
+    # imported here: the command's parser needs only the names above, not the analysis stack
+    from snake_analysis.bag import BagError, read_bag
+    from snake_analysis.timeline import FRAME_RATE, TimelineError, align
+    from snake_analysis.trial import TrialError, locate
+
     try:
         where = locate(path)
         bag = read_bag(where.bag)

@@ -20,14 +20,33 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from snake_bringup.engine import ABORTED, ResultError, TrialResult, bag_metadata, make_result, trial_id, utc_now
+from snake_bringup.monitor import Console, LogTail, Snapshot, log_event
+
+if TYPE_CHECKING:
+    from snake_bringup.watch_node import TrialWatch
 from snake_core.config import SnakeConfig
 from snake_hw.network import ros_environment
 
 EXIT_NO_RESULT = 4  # the supervisor's exit code when it could not write result.json
 STOP_TIMEOUT = 10.0  # s a node gets to exit after SIGINT before it is killed
 PR_SET_PDEATHSIG = 1  # prctl(2): the signal a child gets when its parent dies
+PHASE_RUNNING = 3  # snake_msgs/TrialStatus.PHASE_RUNNING
+
+
+def last_error(log: Path) -> str:
+    """The last ERROR or FATAL line a node logged, without its epoch stamp ('' when none)."""
+    try:
+        lines = log.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return ""
+    for raw in reversed(lines):
+        event = log_event(raw)
+        if event is not None and event[0] in ("ERROR", "FATAL"):
+            return event[2]
+    return ""
 
 
 def _interrupt_when_orphaned() -> None:
@@ -183,14 +202,54 @@ class Running:
 class TrialLauncher:
     """Runs a TrialPlan's nodes until the supervisor exits."""
 
-    def __init__(self, plan: TrialPlan, config: SnakeConfig, echo: bool = False):
+    def __init__(self, plan: TrialPlan, config: SnakeConfig, echo: bool = False, console: Console | None = None):
         self.plan = plan
         self.config = config
         self.echo = echo
+        self.console = console  # the operator's view: live status, node warnings (snake_bringup.monitor)
         self.running: list[Running] = []
         self.interrupted = False
         self.died: str | None = None
         self.died_after_end = False
+        self.port_fault: str | None = None  # a hardware node could not open its port before the trial ran
+        self._tails: dict[str, LogTail] = {}
+        self._watch: TrialWatch | None = None
+
+    def _say(self, text: str) -> None:
+        if self.console is not None:
+            self.console.line(text)
+        else:
+            print(text, file=sys.stderr)
+
+    def _start_watch(self) -> None:
+        if self.console is None:
+            return
+        try:
+            from snake_bringup.watch_node import TrialWatch
+
+            self._watch = TrialWatch()
+        except Exception as exc:  # no live view is no reason to refuse the trial
+            self._say(f"snake trial: no live status ({type(exc).__name__}: {exc})")
+
+    def _observe(self, supervisor: Running) -> bool:
+        """Status line, node warnings (each repeat rate-limited), a port fault; True to end the trial now."""
+        if self.console is None:
+            return False
+        for r in self.running:
+            tail = self._tails.setdefault(r.spec.executable, LogTail(r.log))
+            for raw in tail.lines():
+                event = log_event(raw)
+                if event is not None:
+                    level, node, text = event
+                    self.console.line(f"  {node} {level}: {text}")
+        snap = self._watch.snapshot() if self._watch is not None else Snapshot()
+        self.console.status(snap)
+        fault = self._watch.port_fault() if self._watch is not None else None
+        if fault and self.port_fault is None and self.plan.hardware == "real" and snap.phase != PHASE_RUNNING:
+            self.port_fault = fault
+            self._say(f"snake trial: {fault}; ending the trial (nothing moved)")
+            return True
+        return False
 
     def _spawn(self, spec: NodeSpec, log_dir: Path) -> Running:
         log = log_dir / f"{spec.executable}.log"
@@ -222,6 +281,7 @@ class TrialLauncher:
         # a terminated launcher ends the trial the same way as Ctrl-C
         previous_term = signal.signal(signal.SIGTERM, self._on_sigint)
         try:
+            self._start_watch()
             for spec in plan.nodes(self.config):
                 self.running.append(self._spawn(spec, log_dir))
                 time.sleep(0.2)  # the recorder first, so it sees every publisher appear
@@ -231,17 +291,25 @@ class TrialLauncher:
                 for r in self.running[:-1]:
                     code = r.process.poll()
                     if code is not None and self.died is None:
-                        # a node gone before the trial ended: end it now, and say which one went
-                        self.died = f"{r.spec.executable} exited with code {code} (see {r.log})"
+                        # a node gone before the trial ended: end it now, and say which one went and why
+                        why = last_error(r.log)
+                        self.died = f"{r.spec.executable} exited with code {code}" + (
+                            f": {why}" if why else f" (see {r.log})"
+                        )
                         self.died_after_end = (plan.trial_dir / "result.json").exists()
                         if not self.died_after_end:
-                            print(f"snake trial: {self.died}; ending the trial", file=sys.stderr)
-                if (self.interrupted or (self.died and not self.died_after_end)) and not sent_interrupt:
+                            self._say(f"snake trial: {self.died}; ending the trial")
+                end_now = self._observe(supervisor)
+                if (self.interrupted or (self.died and not self.died_after_end) or end_now) and not sent_interrupt:
                     supervisor.process.send_signal(signal.SIGINT)
                     sent_interrupt = True
                 time.sleep(0.1)
         finally:
+            if self.console is not None:
+                self.console.close()
             self._stop_all()
+            if self._watch is not None:
+                self._watch.close()
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, previous_term)
         return self._result(wall_start)
@@ -265,6 +333,10 @@ class TrialLauncher:
             ):
                 result.reason = self.died
                 result.fault = "node_lost"
+                result.write(plan.trial_dir)
+            elif self.port_fault and not self.interrupted and result.reason.startswith("interrupted"):
+                result.reason = self.port_fault
+                result.fault = "port_lost"
                 result.write(plan.trial_dir)
             return result
         code = self.running[-1].process.returncode if self.running else None

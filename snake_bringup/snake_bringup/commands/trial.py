@@ -8,6 +8,8 @@ from pathlib import Path
 
 from snake_bringup.engine import ResultError
 from snake_bringup.launcher import TrialLauncher, TrialPlan
+from snake_bringup.monitor import Console
+from snake_bringup.preflight import check_robot_ports
 from snake_bringup.summary import print_summary, write_pictures
 from snake_core.argtypes import duration, existing_dir, name, out_dir, seed
 from snake_core.config import CASE_NAMES, load_config
@@ -53,6 +55,13 @@ def main(args: argparse.Namespace) -> int:
     if args.controller not in names():
         print(f"snake trial: no controller {args.controller!r}; registered: {', '.join(names())}", file=sys.stderr)
         return 2
+    if args.hardware == "real":
+        # before any node starts: a robot that is not there is one clear line and exit 1, not a 10 s wait
+        problems = check_robot_ports(config)
+        if problems:
+            also = "".join(f"; also the {p.what} port {p.port}: {p.problem}" for p in problems[1:])
+            print(f"snake trial: {problems[0].message()}{also}", file=sys.stderr)
+            return 1
     plan = TrialPlan(
         controller=args.controller,
         case=args.case,
@@ -69,7 +78,7 @@ def main(args: argparse.Namespace) -> int:
         f"snake trial: {plan.trial_id} on the {'twin' if args.hardware == 'sim' else 'robot'}, writing {plan.trial_dir}"
     )
     try:
-        result = TrialLauncher(plan, config).run()
+        result = TrialLauncher(plan, config, console=Console(sys.stdout, args.hardware)).run()
     except ResultError as exc:
         print(f"snake trial: the trial ran but its result was not saved: {exc}", file=sys.stderr)
         return 1

@@ -6,6 +6,7 @@ import argparse
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from snake_core.config._load import clip
 
@@ -108,6 +109,22 @@ def name(text: str) -> str:
     if not 0 < len(text) <= MAX_NAME or not text.isprintable():
         raise argparse.ArgumentTypeError(f"{_shown(text)} is not a name (1 to {MAX_NAME} printable characters)")
     return text
+
+
+class NameList(argparse.Action):
+    """``--opt a,b c`` and ``--opt a --opt b``: names comma- or space-separated, gathered into one flat list.
+
+    Use with ``nargs="+"`` and ``type=names``; a repeated option adds to the list rather than replacing it.
+    """
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option: str | None = None
+    ) -> None:
+        seen = getattr(namespace, self.dest, None)
+        flat = list(seen) if isinstance(seen, list) and seen is not self.default else []
+        for group in values:
+            flat += [n for n in (group if isinstance(group, list) else [group]) if n not in flat]
+        setattr(namespace, self.dest, flat)
 
 
 def names(text: str) -> list[str]:

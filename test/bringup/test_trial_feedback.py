@@ -165,3 +165,18 @@ def test_snake_trial_on_a_terminal_shows_the_live_line(tmp_path: Path) -> None:
     assert live, text[-3000:]
     assert "(sim clock)" in live[-1] and "head" in live[-1] and "stalls" in live[-1] and "dropped" in live[-1]
     assert "outcome    FAILURE" in text  # the summary follows on a fresh line
+
+
+def test_campaign_lists_take_commas_and_spaces_from_the_subcommands_parser(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from snake_bringup.cli import build_parser
+
+    parser = build_parser()
+    a = parser.parse_args(["campaign", "--cases", "i", "ii,iii", "--controllers", "P,P+HC", "P+BC(A)"])
+    assert a.cases == ["i", "ii", "iii"] and a.controllers == ["P", "P+HC", "P+BC(A)"]
+    assert parser.parse_args(["campaign"]).cases == ["i", "ii", "iii", "iv", "v"]
+    assert parser.parse_args(["sweep", "--cases", "iv", "v"]).cases == ["iv", "v"]
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["campaign", "--cases", ",,"])
+    assert exc.value.code == 2 and "snake campaign: error: argument --cases" in capsys.readouterr().err

@@ -18,7 +18,7 @@ from snake_bringup.campaign import (
     success_table,
     varied,
 )
-from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
+from snake_core.argtypes import NameList, duration, existing_dir, int_range, out_dir, positive_int, seed
 from snake_core.argtypes import names as name_list
 from snake_core.config import CASE_NAMES, SnakeConfig, load_config
 from snake_core.config.overrides import OverrideError, Vary, check_keys, parse_vary
@@ -30,11 +30,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controllers",
         type=name_list,
+        nargs="+",
+        action=NameList,
         default=None,
-        help="comma-separated controller names (default: the paper's eight)",
+        help="controller names, comma- or space-separated (default: the paper's eight)",
     )
     parser.add_argument(
-        "--cases", type=name_list, default=list(CASE_NAMES), help="comma-separated cases (default: i,ii,iii,iv,v)"
+        "--cases",
+        type=name_list,
+        nargs="+",
+        action=NameList,
+        default=list(CASE_NAMES),
+        help="cases, comma- or space-separated (default: i,ii,iii,iv,v)",
     )
     parser.add_argument(
         "--trials", type=positive_int, default=5, help="trials per controller and case, one seed each (default 5)"

@@ -11,7 +11,7 @@ from pathlib import Path
 from snake_bringup.campaign import CampaignError, Progress, outcome_reasons
 from snake_bringup.commands.campaign import add_vary_arguments, parse_varies, selection_problem
 from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
-from snake_core.argtypes import duration, existing_dir, int_range, out_dir, positive_int, seed
+from snake_core.argtypes import NameList, duration, existing_dir, int_range, out_dir, positive_int, seed
 from snake_core.argtypes import names as name_list
 from snake_core.config import load_config
 
@@ -22,10 +22,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controllers",
         type=name_list,
+        nargs="+",
+        action=NameList,
         default=None,
-        help="comma-separated controller names (default: controllers.default)",
+        help="controller names, comma- or space-separated (default: controllers.default)",
     )
-    parser.add_argument("--cases", type=name_list, default=["i"], help="comma-separated cases (default: i)")
+    parser.add_argument(
+        "--cases",
+        type=name_list,
+        nargs="+",
+        action=NameList,
+        default=["i"],
+        help="cases, comma- or space-separated (default: i)",
+    )
     parser.add_argument(
         "--trials", type=positive_int, default=2, help="seeds per point, controller and case (default 2)"
     )

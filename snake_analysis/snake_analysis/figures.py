@@ -179,10 +179,16 @@ def hist2d(
     drawn = list(fits)
     if not drawn and reg is not None:
         drawn = [Fit("frame-pooled OLS", reg.slope, reg.intercept, reg.stderr, reg.p, reg.dof, reg.n, 0)]
+    cluster = next((f for f in fits if f.method.startswith("OLS, c")), None)
     if xs.size:
         gx = np.array([xs.min(), xs.max()])
-        for f, ls in zip(drawn[:2], ("-", "--"), strict=False):
-            ax.plot(gx, f.slope * gx + f.intercept, color=style.FIT, ls=ls, lw=1.3, label=_fit_label(f))
+        lines = [f for f in drawn if not f.method.startswith("OLS, c")][:2]
+        for f, ls in zip(lines, ("-", "--"), strict=False):
+            label = _fit_label(f)
+            if cluster is not None and f.method.startswith("frame"):
+                # the same OLS line; its P with errors clustered by trial
+                label += f"\n  same line, cluster-robust by trial: {format_p(cluster.p)} ({cluster.groups} trials)"
+            ax.plot(gx, f.slope * gx + f.intercept, color=style.FIT, ls=ls, lw=1.3, label=label)
     for i, (label, rx, ry) in enumerate(reference or []):
         ax.plot(rx, ry, color="k", ls=(":", "-.", (0, (5, 2, 1, 2, 1, 2)))[i % 3], lw=0.9, label=label)
     ax.set_xlabel(xlabel)
@@ -227,16 +233,20 @@ def violins(
                 mfc="k",
                 mec="white",
                 mew=0.3,
-                label="trial mean" if i == 0 else None,
+                label="one trial's mean" if i == 0 else None,
             )
+        ax.legend(frameon=False, loc="upper right", fontsize=6)
     ax.set_xticks([0, 1], [f"moving\n(n={groups[0].size} frames)", f"stuck\n(n={groups[1].size} frames)"])
     ax.set_xlim(-0.6, 1.6)
     ax.set_ylabel(r"slope $\beta$ (°, negative downhill)")
+    ax.ticklabel_format(axis="y", useOffset=False)  # an offset label reads as data when all slopes are alike
     lines = [
         f"frame-pooled ANOVA: F={result.f:.3g}, {format_p(result.p)}" if result is not None else "ANOVA: too few frames"
     ]
-    mixed = [f for f in fits if f.method.startswith("mixed")]
-    if mixed:
-        lines.append(f"mixed model ({mixed[0].groups} trials): {format_p(mixed[0].p)}")
+    for f in fits:
+        if f.method.startswith("OLS, c"):
+            lines.append(f"cluster-robust by trial ({f.groups} trials): {format_p(f.p)}")
+        elif f.method.startswith("mixed"):
+            lines.append(f"mixed model ({f.groups} trials): {format_p(f.p)}")
     ax.set_title(title + "\n" + "\n".join(lines), fontsize=7)
     return style.save(fig, path)

@@ -532,8 +532,11 @@ STATS_NOTE = (
     "The paper pools every 60 Hz frame of every trial as an independent sample; frames of one trial are "
     "strongly correlated, so its P values (rows 'frame-pooled') are anti-conservative, far too small. The "
     "rows 'mixed model' (random intercept per trial, REML, Wald z test) and 'cluster-robust' (OLS, CR1 "
-    "errors by trial, t test on trials − 1 dof) count the trial as the unit; read those. For the "
-    "moving-vs-stuck tests the slope is the difference of mean slopes (rad), moving minus stuck."
+    "errors by trial, t test on trials − 1 dof) count the trial as the unit; read those. Where x varies within "
+    "a trial (section length, moving vs stuck) a random intercept does not model the serial correlation of "
+    "neighbouring frames, so the mixed model can still be anti-conservative there: the cluster-robust row, "
+    "valid for any correlation within a trial, is the conservative one. For the moving-vs-stuck tests the "
+    "slope is the difference of mean slopes (rad), moving minus stuck."
 )
 
 COMPARISON_NOTE = (

@@ -188,7 +188,7 @@ def test_a_second_supervisor_is_refused_and_ends_the_running_trial(tmp_path: Pat
     assert refused["fault"] == "second_supervisor" and refused["initial_shape"] is None
     # the running trial ends, naming the second supervisor, with its own bag closed by its own supervisor
     assert proc.returncode == 1, out
-    trial = tmp_path / "P_i_s0000"
+    trial = tmp_path / "p_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["reason"].startswith("a second trial supervisor is on this ROS domain"), result
     assert result["fault"] == "second_supervisor"

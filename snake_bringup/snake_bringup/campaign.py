@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -87,8 +89,17 @@ def _run_one(spec: TrialSpec, config_dir: str | None, overrides: Mapping[str, An
     return run_trial(spec, config)
 
 
-def _warm() -> None:
+def _exit_with(parent: int) -> None:
+    """Ends this worker once its campaign process is gone: a campaign killed by SIGKILL (or by a test's
+    timeout) runs no clean-up, and its workers would go on running trials nobody will collect."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(3)
+
+
+def _warm(parent: int) -> None:
     """A pool worker's start: the heavy imports (MuJoCo, rclpy's serialiser, the controllers) happen once."""
+    threading.Thread(target=_exit_with, args=(parent,), name="parent-watch", daemon=True).start()
     import snake_controllers.registry
     import snake_hw.twin.twin  # noqa: F401
 
@@ -104,7 +115,7 @@ def _local(trials: list[Trial], jobs: int, cfg: str | None) -> Iterator[tuple[Tr
     # spawn, not fork: each worker builds its own MuJoCo model and imports rclpy's serialiser afresh;
     # the workers live for the whole campaign, so that happens once per worker, not per trial
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_warm) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_warm, initargs=(os.getpid(),)) as pool:
         futures: dict[Future[TrialResult], Trial] = {pool.submit(_run_one, t.spec, cfg, t.overrides): t for t in trials}
         pending = set(futures)
         while pending:

@@ -31,10 +31,12 @@ FIGURES = [
 ]
 
 
-def snake(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+def snake(*args: str, timeout: float = 1400) -> subprocess.CompletedProcess[str]:
     return subprocess.run([SNAKE, *args], capture_output=True, text=True, timeout=timeout, check=False)
 
 
+# 40 full-length twin trials and their analysis: a few minutes on a quiet 2-core machine, more when loaded.
+@pytest.mark.timeout(1500)
 def test_every_controller_on_every_case_with_its_report(tmp_path: Path) -> None:
     out = tmp_path / "campaign"
     run = snake("campaign", "--trials", "1", "--jobs", "2", "--out", str(out))
@@ -102,3 +104,70 @@ def test_bad_requests_are_refused() -> None:
     assert run.returncode == 2 and "NoSuch" in run.stderr
     run = snake("campaign", "--cases", "vi", "--trials", "1", "--out", "/tmp/never")
     assert run.returncode == 2 and "vi" in run.stderr
+
+
+def _children(pid: int) -> set[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True, check=False)
+    return {int(p) for p in out.stdout.split()}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_a_killed_campaign_takes_its_workers_with_it(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    proc = subprocess.Popen(
+        [
+            SNAKE,
+            "campaign",
+            "--controllers",
+            "P",
+            "--cases",
+            "i",
+            "--trials",
+            "4",
+            "--jobs",
+            "2",
+            "--out",
+            str(tmp_path / "c"),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        workers: set[int] = set()
+        # the pool's workers (its resource tracker is a child too, and ends by itself)
+        while time.monotonic() < deadline and len(workers) < 2:
+            workers = (
+                {
+                    p
+                    for p in _children(proc.pid)
+                    if "multiprocessing-fork" in Path(f"/proc/{p}/cmdline").read_text(errors="replace")
+                }
+                if proc.poll() is None
+                else set()
+            )
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the campaign started no pool workers"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.2)
+        left = [p for p in workers if _alive(p)]
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+        assert not left, f"workers {left} outlived their killed campaign"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -39,6 +39,12 @@ KEYS = {
 }
 # Imported only for an optional feature and without a rosdep key: installed by hand where used.
 OPTIONAL = {"ray": "snake campaign/sweep on a Ray cluster (docs/sweeps.md): pip install ray"}
+# Analysis-only modules whose rosdep keys were not confirmed in the stock rules: the README's robot-PC
+# steps pip-install them into the workspace venv, and requirements.lock pins them here.
+PIP_ONLY = {
+    "statsmodels": "snake analyze's trial-level statistics (README: pip install statsmodels)",
+    "pyarrow": "snake bag export --format parquet (README: pip install pyarrow)",
+}
 # ROS interface packages are their own keys
 INTERFACE_SUFFIXES = ("_msgs", "_srvs", "_interfaces")
 
@@ -68,7 +74,7 @@ def main() -> int:
         for path in sorted((REPO / package).rglob("*.py")):
             if path.name == "setup.py":
                 continue
-            for module in sorted(imports(path) - stdlib - {"__future__", package} - set(OPTIONAL)):
+            for module in sorted(imports(path) - stdlib - {"__future__", package} - set(OPTIONAL) - set(PIP_ONLY)):
                 if module.startswith("snake_") or module.endswith(INTERFACE_SUFFIXES):
                     key = module
                 elif module in KEYS:

@@ -13,6 +13,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>snake_msgs</exec_depend>
   <exec_depend>snake_core</exec_depend>
   <exec_depend>snake_ros</exec_depend>

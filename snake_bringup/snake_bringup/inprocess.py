@@ -54,6 +54,7 @@ from snake_hw.mock_hardware_node import twin_diagnostics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import TerrainProfile
 from snake_ros import cdrpack, msgconv, topics
+from snake_ros.robot_state import Out, RobotStateStream
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
@@ -71,7 +72,15 @@ TOPIC_TYPES = {
     topics.TRIAL_STATUS: "snake_msgs/msg/TrialStatus",
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
+    # the robot state node's (snake_ros.robot_state), so a bag replays in 3-D as a ROS one does
+    topics.JOINT_STATES: "sensor_msgs/msg/JointState",
+    topics.ROBOT_DESCRIPTION: "std_msgs/msg/String",
+    topics.TF: "tf2_msgs/msg/TFMessage",
+    topics.TF_STATIC: "tf2_msgs/msg/TFMessage",
+    topics.MARKERS: "visualization_msgs/msg/MarkerArray",
+    topics.TERRAIN_MARKERS: "visualization_msgs/msg/MarkerArray",
 }
+LATCHED_TOPICS = (topics.TERRAIN, topics.ROBOT_DESCRIPTION, topics.TF_STATIC, topics.TERRAIN_MARKERS)
 # What the mock node publishes besides (its rate), so an in-process bag has every topic of a ROS one.
 DIAGNOSTICS_PERIOD = 1.0  # s of twin time, as mock_hardware_node
 
@@ -162,6 +171,7 @@ class InProcessTrial:
         self.dt = 1.0 / config.controllers.rate
         self.status_every = max(1, round(config.controllers.rate / self.engine.trial.status_rate))
         self.ticks = 0
+        self.status_phase = 0  # the tick the status rate counts from
         self._answers: list[Done] = []  # what the engine hears after the next control period
         self.next_diagnostics = 0.0
         self.wall_start = time.monotonic()
@@ -181,8 +191,9 @@ class InProcessTrial:
             # durability: fsync and metadata.yaml every 5 s and at close, not per chunk.
             bag = BagWriter(spec.trial_dir / "bag", custom_data=metadata, options=BagOptions.batch())
             for topic, type_name in TOPIC_TYPES.items():
-                bag.add_topic(topic, type_name, [LATCHED_QOS if topic == topics.TERRAIN else DATA_QOS])
+                bag.add_topic(topic, type_name, [LATCHED_QOS if topic in LATCHED_TOPICS else DATA_QOS])
         self.rec = _Recorder(bag)
+        self.robot_state = RobotStateStream(config) if spec.record else None
 
     # ---- the loop ---------------------------------------------------------------------------------
 
@@ -212,6 +223,9 @@ class InProcessTrial:
         terrain = TerrainProfile(header=msgconv.header(twin.time, "trackway"), case_name=self.spec.case)
         terrain.x, terrain.z, terrain.finish_x = x.tolist(), z.tolist(), float(twin.terrain.finish_x)
         self.rec.write(topics.TERRAIN, terrain, twin.time)
+        if self.robot_state is not None:
+            self._write_all(self.robot_state.startup(twin.time), twin.time)
+            self._write_all(self.robot_state.terrain(twin.time, terrain.x, terrain.z), twin.time)
         self.execute(self.engine.handle(Ready(), twin.time))
         self._write_status()
 
@@ -242,9 +256,13 @@ class InProcessTrial:
         for answer in answers:
             self.execute(self.engine.handle(answer, t))
         self.execute(self.engine.poll(time.monotonic()))
-        if self.ticks % self.status_every == 0 and not self.engine.done:
+        status_due = (self.ticks - self.status_phase) % self.status_every == 0
+        commanding = self.engine.commanding  # the climb: its goals come every period, as the node's do
+        if (status_due or commanding) and not self.engine.done:
             self.execute(self.engine.tick(self.sample(t)))
-            if not self.engine.done:
+            if commanding and not self.engine.commanding:
+                self.status_phase = self.ticks  # the status ticks count from the climb's end
+            if status_due and not self.engine.done:
                 self._write_status()
 
     def diagnostics(self, t: float) -> None:
@@ -258,15 +276,21 @@ class InProcessTrial:
             self.execute(self.engine.handle(Diagnostic(name, level, message, fault), t))
 
     def drain(self, readings: TwinReadings) -> None:
-        b, rec, latest = self.loop.builder, self.rec, self.latest
+        b, rec, latest, state = self.loop.builder, self.rec, self.latest, self.robot_state
         for m in readings.motors:
             b.add_motors(m)
             latest.motors = m
             rec.pack(topics.MOTOR_STATES, cdrpack.motor_states, m, m.stamp)
+            if state is not None:
+                joints = msgconv.joint_states_to_msg(m, state.pitch_names)
+                rec.write(topics.JOINT_STATES, joints, m.stamp)
+                self._write_all(state.joints(m.stamp, msgconv.joint_positions_from_msg(joints)), m.stamp)
         for c in readings.contacts:
             b.add_contact(c)
             latest.contact = c
             rec.pack(topics.CONTACT_FORCES, cdrpack.contact_forces, c, c.stamp)
+            if state is not None:
+                self._write_all(state.contact(c), c.stamp)
         for i in readings.imu:
             b.add_imu(i)
             rec.pack(topics.IMU, cdrpack.imu, i, i.stamp)
@@ -277,6 +301,12 @@ class InProcessTrial:
         for w in readings.tracks:
             latest.track = w
             rec.pack(topics.WHEEL_TRACKING, cdrpack.wheel_tracking, w, w.stamp)
+            if state is not None:
+                self._write_all(state.track(w.stamp, w.x, w.z), w.stamp)
+
+    def _write_all(self, out: Out, t: float) -> None:
+        for topic, msg in out:
+            self.rec.write(topic, msg, t)
 
     def sample(self, t: float) -> Sample:
         """What the supervisor's subscriptions would hold now."""
@@ -359,6 +389,9 @@ class InProcessTrial:
         status = self.engine.status(t)
         data = cdrpack.trial_status(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
         self.rec.pack(topics.TRIAL_STATUS, bytes, data, t)
+        if self.robot_state is not None:
+            msg = msgconv.trial_status_to_msg(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
+            self._write_all(self.robot_state.status(msg), t)
 
     def _abort(self, reason: str) -> None:
         """End now, however far the trial got: the end sequence runs to its result."""

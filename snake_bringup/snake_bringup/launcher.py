@@ -175,8 +175,9 @@ class TrialPlan:
                 )
             )
         else:
-            specs.append(NodeSpec("snake_hw", "dynamixel_bus_node", dict(common)))
-            specs.append(NodeSpec("snake_hw", "fsr_imu_bridge_node", dict(common)))
+            # managed nodes, left unconfigured: the supervisor configures and activates them (lifecycle)
+            specs.append(NodeSpec("snake_hw", "dynamixel_bus_node", {**common, "autostart": False}))
+            specs.append(NodeSpec("snake_hw", "fsr_imu_bridge_node", {**common, "autostart": False}))
         specs.append(NodeSpec("snake_controllers", "controller_node", {**common, "controller": self.controller}))
         supervisor = {
             **common,

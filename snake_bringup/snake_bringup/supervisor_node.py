@@ -46,6 +46,7 @@ from snake_bringup.engine import (
     TrialSetup,
     trial_id,
 )
+from snake_bringup.lifecycle import HardwareLifecycle
 from snake_controllers.params import RULES
 from snake_core.config import CASE_NAMES, ConfigError, load_config
 from snake_core.config.trial import TrialConfig
@@ -72,6 +73,8 @@ WATCH_GAP = 0.5  # s
 # DDS discovery of a node that was already there takes a moment.
 CONFLICT_GRACE = 1.0  # s, wall clock
 CONFLICT_EVERY = 0.5  # s, wall clock between graph checks
+RECORDER_TAIL = 0.5  # s, wall clock between the trial's last status and the recorder's stop
+CONFLICT_ACK_TIMEOUT = 3.0  # s, wall clock a refused supervisor waits for the other to have its status
 # Who may publish /motor_commands: the trial's controller node and this supervisor (the climb).
 COMMANDERS = ("controller", "trial_supervisor")
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node discovery has not named yet
@@ -93,6 +96,9 @@ class SupervisorNode(Node):
         self.declare_parameter("start", "settle")  # settle (twin placement), climb (S2.2), none
         self.declare_parameter("max_duration", 0.0)  # s; 0 keeps trial.max_duration from config
         self.declare_parameter("record", True)  # wait until the recorder records every trial topic
+        # on the robot: configure and activate the bus node and the bridge (lifecycle) before the trial;
+        # false: only check that someone else did, and refuse the trial on a node left inactive
+        self.declare_parameter("manage_lifecycle", True)
         p = self.get_parameter
         self.controller = str(p("controller").value)
         self.case = str(p("case").value)
@@ -122,6 +128,7 @@ class SupervisorNode(Node):
         trial_dir = str(p("trial_dir").value)
         self.trial_dir = Path(trial_dir) if trial_dir else Path("runs") / ident.folder
         self.finished = False
+        self.stop_recorder = False  # the recorder is to be stopped once the trial is over
         self.exit_code = EXIT_ABORTED
         self.wall_start = time.monotonic()
 
@@ -153,10 +160,17 @@ class SupervisorNode(Node):
         # supervisor, even one that was there only for a moment: transient local, so its history comes too.
         self.instance = f"trial_supervisor/{os.getpid()}-{secrets.token_hex(4)}"
         self.other_supervisor = ""
+        self._complaints: dict[str, str] = {}  # component -> its latest WARN/ERROR message
+        self.lifecycle: HardwareLifecycle | None = None
+        if self.hardware == "real":
+            manage = bool(p("manage_lifecycle").value)
+            self.lifecycle = HardwareLifecycle(self, topics.HARDWARE_NODES, manage, self._complaints.get)
         self.create_subscription(TrialStatus, topics.TRIAL_STATUS, self._on_trial_status, topics.TRIAL_STATUS_QOS)
         self.pub_status = self.create_publisher(TrialStatus, topics.TRIAL_STATUS, topics.TRIAL_STATUS_QOS)
         self.pub_terrain = self.create_publisher(TerrainProfile, topics.TERRAIN, topics.LATCHED_QOS)
-        self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
+        # Only a climbing supervisor commands the motors, and only once it has the robot: a newcomer
+        # that refuses to start must not appear among the running trial's commanders.
+        self.pub_command: Any = None
         self.cli_start = self.create_client(Trigger, topics.SRV_CONTROLLER_START)
         self.cli_stop = self.create_client(Trigger, topics.SRV_CONTROLLER_STOP)
         self.cli_settle = self.create_client(Trigger, topics.SRV_TWIN_SETTLE)
@@ -168,6 +182,11 @@ class SupervisorNode(Node):
         self.create_service(Trigger, topics.SRV_TRIAL_ABORT, self._on_abort)
         self._publish_terrain()
         self.create_timer(1.0 / self.trial.status_rate, self._tick)
+        # The climb's goals come from this node: at the controller's rate, well inside the bus node's
+        # command timeout (a 10 Hz goal against a 100 ms timeout would be held at every jitter).
+        self._climb_timer = None
+        if self.start_mode == "climb":
+            self._climb_timer = self.create_timer(1.0 / self.config.controllers.rate, self._climb_tick)
         # Wall-clock work: waiting for the graph (the twin holds time still until it is settled), the
         # watchdog and the graph checks, which must run when simulated time stops (a dead twin stops /clock).
         self.create_timer(0.1, self._wall_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -187,7 +206,21 @@ class SupervisorNode(Node):
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             name, level, message, fault = msgconv.diagnostic_from_msg(status)
+            component = name.split(":", 1)[0]
+            if level >= 1:
+                self._complaints[component] = message
+            if self.lifecycle is not None and component in topics.HARDWARE_NODES:
+                self._check_lifecycle(component, {kv.key: kv.value for kv in status.values})
             self.execute(self.engine.handle(Diagnostic(name, level, message, fault), self.now()))
+
+    def _check_lifecycle(self, component: str, values: dict[str, str]) -> None:
+        """A hardware node that leaves active once the trial has the robot ends the trial, named."""
+        state = values.get("lifecycle")
+        if state is None or state == "active" or self.engine.ended or self.engine.stage.name == "WAITING":
+            return
+        what = f"{component} left the active state ({state}) during the trial"
+        self.get_logger().error(what)
+        self.execute(self.engine.handle(Conflict(what, "lifecycle"), self.now()))
 
     def _on_trial_status(self, msg: TrialStatus) -> None:
         if msg.header.frame_id != self.instance and not self.other_supervisor:
@@ -249,10 +282,20 @@ class SupervisorNode(Node):
 
     def _tick(self) -> None:
         t = self.now()
-        if not self.engine.done:
+        if not self.engine.done and not self.engine.commanding:
             self.execute(self.engine.tick(self._sample(t)))
         if not self.finished:
             self._publish_status(t)
+
+    def _climb_tick(self) -> None:
+        if self.engine.commanding:
+            t = self.now()
+            self.execute(self.engine.tick(self._sample(t)))
+            if not self.engine.commanding and not self.finished:
+                self._publish_status(t)  # at once: the twin steps with this node only while it climbs
+        elif self._climb_timer is not None and self.engine.stage.name != "WAITING":
+            self._climb_timer.cancel()  # the climb is over: the controller commands from here on
+            self._climb_timer = None
 
     def _wall_tick(self) -> None:
         wall = time.monotonic()
@@ -285,6 +328,8 @@ class SupervisorNode(Node):
     def _expected_topics(self) -> list[str]:
         names = [topics.MOTOR_STATES, topics.MOTOR_COMMANDS, topics.CONTACT_FORCES, topics.IMU, topics.LINK_PITCHES]
         names += [topics.CONTROLLER_STATUS, topics.TRIAL_STATUS, topics.TERRAIN, topics.JOINT_STATES]
+        # the robot state node's: a bag replays in 3-D from its first message (issue 12)
+        names += [topics.ROBOT_DESCRIPTION, topics.TF, topics.TF_STATIC, topics.MARKERS]
         if self.hardware == "sim":
             names.append(topics.WHEEL_TRACKING)
         return names
@@ -314,6 +359,8 @@ class SupervisorNode(Node):
     def _wait_for_graph(self, wall: float) -> None:
         if not self.cli_start.service_is_ready():
             self._waiting_message = "waiting for the controller node"
+        elif self.lifecycle is not None and not self._hardware_active(wall):
+            return  # a refusal ends the trial; otherwise _hardware_active said what it waits for
         elif self.start_mode != "settle" and self.motor is None:
             # the twin holds time still, publishing nothing, until /twin/settle; the robot publishes at once
             self._waiting_message = "waiting for motor states"
@@ -335,6 +382,18 @@ class SupervisorNode(Node):
                 self.execute(self.engine.handle(Ready(), self.now()))
                 return
         self.engine.message = self._waiting_message
+
+    def _hardware_active(self, wall: float) -> bool:
+        assert self.lifecycle is not None
+        ready, waiting, refusal = self.lifecycle.poll(wall)
+        if refusal:
+            what = f"refused to start: {refusal}"
+            self.get_logger().error(what)
+            self.execute(self.engine.handle(Conflict(what, "lifecycle"), self.now()))
+        elif not ready:
+            self._waiting_message = waiting
+            self.engine.message = waiting
+        return ready
 
     def _clear_for(self, wall: float) -> float:
         """How long the graph has been complete and free of conflicts, in s of wall time."""
@@ -452,6 +511,8 @@ class SupervisorNode(Node):
                     "torque",
                 )
             case Command(command=command):
+                if self.pub_command is None:
+                    self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
                 self.pub_command.publish(msgconv.command_to_msg(command))
             case StartController():
 
@@ -497,7 +558,11 @@ class SupervisorNode(Node):
             self.exit_code = EXIT_NO_RESULT
         self._publish_status(self.now())  # the bag's last word on the trial, before it closes
         self.finished = True
-        if stop_recorder:
+        self.stop_recorder = stop_recorder  # after RECORDER_TAIL (_spin): what answers the end gets recorded
+
+    def stop_the_recorder(self) -> None:
+        if self.stop_recorder:
+            self.stop_recorder = False
             self._call(self.cli_recorder_stop, Trigger.Request(), None, "recorder stop")
 
     def _publish_status(self, t: float) -> None:
@@ -542,12 +607,35 @@ def _spin(node: SupervisorNode, executor: Executor, _stop: Stop) -> int:
         if not node.finished:
             node.engine.end(Ending(ABORTED, f"supervisor error: {type(exc).__name__}: {exc}", node.now()))
             node._finish(node.engine.result(), stop_recorder=True)
+        node.stop_the_recorder()
         raise
+    # What answers the trial's end (the robot state's last phase marker, the nodes' final diagnostics,
+    # the motors in their safe state) is still on its way over DDS: let it reach the bag.
+    deadline = time.monotonic() + RECORDER_TAIL
+    while rclpy.ok() and time.monotonic() < deadline and node.stop_recorder:
+        executor.spin_once(timeout_sec=0.05)
+    node.stop_the_recorder()
     # give the recorder-stop request a moment to go out
     deadline = time.monotonic() + 1.0
     while rclpy.ok() and time.monotonic() < deadline and node._pending:
         executor.spin_once(timeout_sec=0.05)
+    if node.engine.fault == "second_supervisor":
+        _tell_the_other_supervisor(node, executor)
     return node.exit_code
+
+
+def _tell_the_other_supervisor(node: SupervisorNode, executor: Executor) -> None:
+    """Make sure the other supervisor has this one's last /trial_status before leaving: a newcomer
+    refused in a second might otherwise be gone before the running trial's graph check sees it."""
+    import rclpy
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + CONFLICT_ACK_TIMEOUT
+    # this node's own subscription counts once; the other supervisor's makes two
+    while rclpy.ok() and time.monotonic() < deadline and node.pub_status.get_subscription_count() < 2:
+        executor.spin_once(timeout_sec=0.05)
+    left = max(0.0, deadline - time.monotonic())
+    node.pub_status.wait_for_all_acked(Duration(seconds=left))
 
 
 def main(argv: list[str] | None = None) -> int:

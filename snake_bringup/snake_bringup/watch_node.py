@@ -10,7 +10,7 @@ from typing import Any
 from snake_bringup.monitor import Snapshot
 from snake_ros import topics
 
-HARDWARE_COMPONENTS = ("dynamixel_bus", "fsr_imu_bridge")
+HARDWARE_COMPONENTS = topics.HARDWARE_NODES
 PORT_FAULTS = ("port_lost", "port_busy")
 
 

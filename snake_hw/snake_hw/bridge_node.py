@@ -36,7 +36,7 @@ class BridgeNode(LifecycleNode):
     """
 
     def __init__(self) -> None:
-        super().__init__("fsr_imu_bridge")
+        super().__init__(topics.BRIDGE_NODE)
         config_dir = self.declare_parameter("config_dir", "").value
         port = self.declare_parameter("port", "").value
         period = check_period("diagnostics_period", declare_number(self, "diagnostics_period", 1.0))

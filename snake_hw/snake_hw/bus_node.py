@@ -38,7 +38,7 @@ from snake_ros.node import EXIT_OK, EXIT_USAGE, Stop
 from snake_ros.node import run as run_node
 
 LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
-COMPONENT = "dynamixel_bus"
+COMPONENT = topics.BUS_NODE
 GRAPH_PERIOD = 0.2  # s between checks of who publishes /motor_commands
 CONFIGURE_TIMEOUT = 15.0  # s: pinging and configuring 20 servos, with retries
 
@@ -62,7 +62,7 @@ class BusNode(LifecycleNode):
     """
 
     def __init__(self) -> None:
-        super().__init__("dynamixel_bus")
+        super().__init__(topics.BUS_NODE)
         config_dir = self.declare_parameter("config_dir", "").value
         port = self.declare_parameter("port", "").value
         rate = check_rate("rate", declare_number(self, "rate", 0.0))

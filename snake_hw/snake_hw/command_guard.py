@@ -7,7 +7,7 @@ from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-from snake_core.signals import JointCommand
+from snake_core.signals import MODE_VELOCITY, JointCommand
 
 FAULT_TIMEOUT = "command_timeout"
 # A timeout is reported WARN at once (the joints are already held) and ERROR, ending the trial, once it has
@@ -52,6 +52,9 @@ class CommandGuard:
     commanders: Sequence[str]  # fully qualified node names (snake_ros.topics.COMMANDERS in the nodes)
     fresh: dict[str, float] = field(default_factory=dict)  # joint -> node time of its last goal
     held: set[str] = field(default_factory=set)
+    # joints whose last goal was a stop (velocity 0): held like any other past the timeout, but not a
+    # fault, since their commander asked for rest (the active wheel after the S2.2 climb hands over)
+    parked: set[str] = field(default_factory=set)
     foreign: str = ""
     unknown: bool = False  # some publisher's node name is not known yet: look again
     refused: int = 0
@@ -92,22 +95,26 @@ class CommandGuard:
         if self.foreign or self.unknown:  # an unnamed new publisher may be anyone: wait for its name
             self.refused += 1
             return False
-        for name in cmd.name:
+        for name, mode, goal in zip(cmd.name, cmd.mode, cmd.goal, strict=True):
             self.fresh[name] = now
             self.held.discard(name)
-        if not self.held:
+            if int(mode) == MODE_VELOCITY and goal == 0.0:
+                self.parked.add(name)
+            else:
+                self.parked.discard(name)
+        if not self.held - self.parked:
             self.held_since = math.inf
         return True
 
     def due(self, now: float) -> list[str]:
         """Joints whose goal just outlived the timeout: the caller holds them (each is returned once)."""
         late = [n for n, t in self.fresh.items() if n not in self.held and now - t > self.timeout]
-        if late:
-            if not self.held:
+        if any(n not in self.parked for n in late):
+            if not self.held - self.parked:
                 self.held_since = now
-            self.held.update(late)
             self.timeouts += 1
             self.timed_out_at = now
+        self.held.update(late)
         return late
 
     def hold_all(self) -> list[str]:
@@ -120,8 +127,8 @@ class CommandGuard:
         """The guard's fault for /diagnostics; a foreign commander is WARN (the supervisor names the conflict)."""
         if self.foreign:
             return GuardVerdict(FAULT_FOREIGN, self.foreign, tuple(sorted(self.held)))
-        if self.held:
-            names = sorted(self.held)
+        if self.held - self.parked:
+            names = sorted(self.held - self.parked)
             shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
             message = f"no command for {self.timeout * 1000:.0f} ms: {shown} in position hold at the present angle"
             return GuardVerdict(FAULT_TIMEOUT, message, tuple(names), error=now - self.held_since >= ERROR_AFTER)
@@ -131,3 +138,4 @@ class CommandGuard:
         """Forget every goal (the node deactivated): nothing is due until the next command."""
         self.fresh.clear()
         self.held.clear()
+        self.parked.clear()

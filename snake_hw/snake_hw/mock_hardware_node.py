@@ -22,7 +22,15 @@ from snake_core.config import ConfigError, SnakeConfig, load_config
 from snake_core.signals import MODE_POSITION, JointCommand
 from snake_hw.command_guard import CommandGuard, qualified
 from snake_hw.twin import Twin, TwinError
-from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates, WheelTracking
+from snake_msgs.msg import (
+    ContactForces,
+    ControllerStatus,
+    LinkPitches,
+    MotorCommand,
+    MotorStates,
+    TrialStatus,
+    WheelTracking,
+)
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 from snake_ros import msgconv, topics
 from snake_ros.node import NodeError, Stop
@@ -108,6 +116,7 @@ class MockHardware:
         self.status_stamp = -math.inf
         self.status_state = ControllerStatus.STATE_WAITING
         self.command_stamp = -math.inf
+        self.trial_phase = TrialStatus.PHASE_IDLE  # the supervisor's, for the climb's lockstep
         self.lockstep_timeouts = 0
         self.started = True  # main() clears it when the supervisor is to run the start sequence
         self.bad_commands = 0
@@ -130,6 +139,7 @@ class MockHardware:
         self.pub_clock = n.create_publisher(Clock, topics.CLOCK, CLOCK_QOS)
         n.create_subscription(MotorCommand, topics.MOTOR_COMMANDS, self.on_command, topics.COMMAND_SUB_QOS)
         n.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self.on_status, topics.SUB_QOS)
+        n.create_subscription(TrialStatus, topics.TRIAL_STATUS, self.on_trial_status, topics.TRIAL_STATUS_QOS)
         n.create_service(SetTorque, topics.SRV_SET_TORQUE, self.on_set_torque)
         n.create_service(RebootMotors, topics.SRV_REBOOT, self.on_reboot)
         n.create_service(SetOperatingMode, topics.SRV_SET_MODE, self.on_set_mode)
@@ -188,11 +198,15 @@ class MockHardware:
             # Like the bus node: refuse the whole command, keep the last goals, say what was wrong.
             self.bad_commands += 1
             self.node.get_logger().error(f"rejected /motor_commands: {exc}")
-        self.command_stamp = max(self.command_stamp, msgconv.from_time(msg.header.stamp))
+        if msg.name:  # a waiting controller's empty command sets no goal: it is not the commander's period
+            self.command_stamp = max(self.command_stamp, msgconv.from_time(msg.header.stamp))
 
     def on_status(self, msg: ControllerStatus) -> None:
         self.status_stamp = max(self.status_stamp, msgconv.from_time(msg.header.stamp))
         self.status_state = msg.state
+
+    def on_trial_status(self, msg: TrialStatus) -> None:
+        self.trial_phase = msg.phase
 
     def on_set_torque(self, req: Any, res: Any) -> Any:
         try:
@@ -298,10 +312,15 @@ class MockHardware:
         self.publish_due()
 
     def controller_caught_up(self) -> bool:
+        """The commanders have had this period: the controller's status always, and a command from
+        whoever commands now (the running controller, or the supervisor's climb of S2.2)."""
         t = self.twin.time - STAMP_SLACK
         if self.status_stamp < t:
             return False
-        return self.status_state != ControllerStatus.STATE_RUNNING or self.command_stamp >= t
+        commanding = (
+            self.status_state == ControllerStatus.STATE_RUNNING or self.trial_phase == TrialStatus.PHASE_CLIMBING
+        )
+        return not commanding or self.command_stamp >= t
 
     def run(self, executor: Executor, duration: float) -> None:
         self.wait_for_start(executor)

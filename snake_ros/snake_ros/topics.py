@@ -35,6 +35,11 @@ SRV_TRIAL_ABORT = "/trial/abort"
 
 TERRAIN_MARKERS = "/markers/terrain"
 
+# The robot's managed (lifecycle) nodes: the bringup drives each to active before a trial.
+BUS_NODE = "dynamixel_bus"
+BRIDGE_NODE = "fsr_imu_bridge"
+HARDWARE_NODES = (BUS_NODE, BRIDGE_NODE)
+
 # QoS by role (docs/interfaces.md, "QoS"). Every profile is reliable: a real-time consumer here
 # would rather wait a cycle than lose one (the lockstep twin counts the controller's replies), and a
 # recorder can only be lossless on a reliable writer. Nothing but the latched topics is transient

@@ -39,7 +39,9 @@ def test_trial_started_by_climbing_through_the_graph(tmp_path: Path) -> None:
     trial = tmp_path / "p_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["reason"] == "maximum trial duration reached", result
-    assert result["duration"] == pytest.approx(3.0, abs=0.15)
+    # the supervisor judges the end rules on its 10 Hz tick of /clock, and the twin steps with the
+    # controller, not with it: on a loaded machine the tick can come a period or two of sim time late
+    assert 3.0 - 1e-6 <= result["duration"] <= 3.0 + 0.35
     lift = config.robot.active_wheel.lift_angle
     assert abs(result["initial_shape"][9] - lift) < math.radians(3.0)
 

@@ -35,6 +35,9 @@ def test_a_short_trial_leaves_a_bag_and_a_result(tmp_path: Path, config: SnakeCo
         assert {c.topic: c.msgtype for c in reader.connections} == TOPIC_TYPES
         for conn, _t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic in ("/robot_description", "/tf", "/tf_static", "/markers", "/markers/terrain"):
+                stamps.setdefault(conn.topic, []).append(_t * 1e-9)  # no header of their own
+                continue
             stamp = msg.clock if conn.topic == "/clock" else msg.header.stamp
             stamps.setdefault(conn.topic, []).append(stamp.sec + stamp.nanosec * 1e-9)
     for topic, rate in {
@@ -45,9 +48,15 @@ def test_a_short_trial_leaves_a_bag_and_a_result(tmp_path: Path, config: SnakeCo
         "/controller_status": 100,
         "/clock": 100,
         "/diagnostics": 1,
+        "/joint_states": 31,
+        "/markers": 20 + 10,  # the force markers at the marker rate and the phase text at the status rate
     }.items():
         s = np.array(stamps[topic])
         assert (s.size - 1) / (s[-1] - s[0]) == pytest.approx(rate, rel=0.03), topic
+    # the robot state (snake_ros.robot_state), as the ROS graph records it: robot_description and the
+    # static frames once, a link transform per joint state, and a base transform per tracking sample
+    assert len(stamps["/robot_description"]) == len(stamps["/tf_static"]) == len(stamps["/markers/terrain"]) == 1
+    assert len(stamps["/tf"]) >= len(stamps["/joint_states"]) + 0.9 * len(stamps["/wheel_tracking"])
     with (trial / "bag" / "bag_0.mcap").open("rb") as f:
         reader = make_reader(f, validate_crcs=True)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}

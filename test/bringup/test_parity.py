@@ -32,6 +32,7 @@ import pytest
 
 from snake_bringup.inprocess import TrialSpec, run_trial
 from snake_core.config import load_config
+from snake_core.names import trial_slug
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -101,7 +102,7 @@ def test_the_same_trial_in_process_and_through_ros(tmp_path: Path) -> None:
         check=False,
     )
     assert run.returncode == 0, run.stdout + run.stderr
-    name = inproc.trial_id
+    name = trial_slug(CONTROLLER, CASE, SEED)
     ros = json.loads((tmp_path / "ros" / name / "result.json").read_text())
 
     # the same ending, by the same rule, and the same start pose (the seed places and settles the twin)

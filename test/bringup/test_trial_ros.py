@@ -126,7 +126,9 @@ def test_short_twin_trial_through_the_graph(tmp_path: Path, listener: Listener) 
     trial = tmp_path / "p-hc_i_s0000"
     result = json.loads((trial / "result.json").read_text())
     assert result["outcome"] == "failure" and result["reason"] == "maximum trial duration reached"
-    assert result["duration"] == pytest.approx(6.0, abs=0.15)
+    # the supervisor judges the end rules on its 10 Hz tick of /clock, and the twin steps with the
+    # controller, not with it: on a loaded machine the tick can come a period or two of sim time late
+    assert 6.0 - 1e-6 <= result["duration"] <= 6.0 + 0.35
     assert len(result["initial_shape"]) == 10
     assert "outcome    FAILURE" in run.stdout and (trial / "trial.png").is_file()
 

@@ -33,6 +33,23 @@ def test_a_goal_lives_the_timeout_then_its_joint_is_held_once() -> None:
     assert guard.verdict().fault == "" and guard.timeouts == 2
 
 
+def test_a_joint_told_to_stop_is_held_without_a_fault() -> None:
+    # the climb hands the active wheel over stopped (velocity 0): its commander asked for rest
+    guard = CommandGuard(timeout=0.1, commanders=COMMANDERS)
+    stop = JointCommand(stamp=0.0, name=("active_wheel",), mode=np.array([1], np.uint8), goal=np.zeros(1))
+    assert guard.accept(stop, now=1.0) and guard.accept(_cmd("pitch_1"), now=1.0)
+    guard.accept(_cmd("pitch_1"), now=1.08)
+    assert guard.due(1.15) == ["active_wheel"]  # still held: a goal never outlives its sender
+    assert guard.verdict(now=5.0).fault == "" and guard.timeouts == 0
+    assert guard.due(1.2) == ["pitch_1"]  # a joint commanded to move still times out, named alone
+    verdict = guard.verdict(now=2.2)
+    assert verdict.held == ("pitch_1",) and verdict.error
+    # a moving goal for the parked joint makes it an ordinary one again
+    spin = JointCommand(stamp=0.0, name=("active_wheel",), mode=np.array([1], np.uint8), goal=np.ones(1))
+    guard.accept(spin, now=3.0)
+    assert guard.due(3.2) == ["active_wheel"] and "active_wheel" in guard.verdict(now=3.2).held
+
+
 def test_nothing_is_due_before_the_first_command() -> None:
     guard = CommandGuard(timeout=0.1, commanders=COMMANDERS)
     assert guard.due(1e6) == [] and guard.verdict().fault == ""

@@ -303,6 +303,12 @@ class TrialEngine:
     def ended(self) -> bool:
         return self.ending is not None
 
+    @property
+    def commanding(self) -> bool:
+        """True while the engine itself commands the motors (the climb): tick it at the controller's rate,
+        since its goals must come faster than the hardware's command timeout (hardware.command_timeout)."""
+        return self.stage is Stage.SETUP and self.climb is not None and not self.ended
+
     def handle(self, event: Event, t: float | None = None) -> list[Action]:
         """React to one event; ``t`` is the trial clock now (the last tick's when not given)."""
         now = self._now(t)
@@ -390,7 +396,7 @@ class TrialEngine:
             Stage.SAFING: TrialPhase.ENDED,
             Stage.DONE: TrialPhase.ENDED,
         }.get(self.stage, TrialPhase.SETTLING)
-        if self.stage is Stage.SETUP and self.climb is not None and self.climb.phase is Phase.PUSHING:
+        if self.commanding:  # pushing, lifting the active wheel, and the climb's own settling
             phase = TrialPhase.CLIMBING
         if self.ending is not None:
             outcome, reason = self.ending.outcome, self.ending.reason

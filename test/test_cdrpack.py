@@ -153,3 +153,29 @@ def test_clock_packs_like_rclpy() -> None:
 
     for t in (0.0, 3.01, 1234.56789, 1e-9):
         _same(cdrpack.clock(t), Clock(clock=msgconv.to_time(t)), TYPES["Clock"])
+
+
+def test_robot_state_packs_like_rclpy(readings: dict[str, list[Any]]) -> None:
+    # the robot state the in-process runner records: joint states and TF of every shape it produces
+    from snake_ros.robot_state import RobotStateStream
+
+    config = load_config()
+    stream = RobotStateStream(config)
+    names = config.robot.pitch_names
+    for m in readings["motors"][::5]:
+        _same(cdrpack.joint_states(m, names), msgconv.joint_states_to_msg(m, names), "sensor_msgs/msg/JointState")
+        silent = MotorReadings(**{**m.__dict__, "valid": np.array([i % 3 != 0 for i in range(len(m.name))])})
+        packed = cdrpack.joint_states(silent, names)
+        _same(packed, msgconv.joint_states_to_msg(silent, names), "sensor_msgs/msg/JointState")
+    tf = [rec for topic, rec in stream.startup(1.5) if topic == "/tf_static"]
+    motors, tracks = iter(readings["motors"]), iter(readings["tracks"])
+    for m, w in zip(motors, tracks, strict=False):
+        tf += [p for _, p in stream.joint_angles(m.stamp, m.select(names, m.position))]
+        tf += [p for _, p in stream.track(w.stamp, w.x, w.z)]
+    assert len(tf) > 20
+    for rec in [*tf, type(tf[0])(0.0, [])]:
+        _same(
+            cdrpack.tf_message(rec.stamp, rec.transforms),
+            msgconv.tf_to_msg(rec.stamp, rec.transforms),
+            "tf2_msgs/msg/TFMessage",
+        )

@@ -54,7 +54,7 @@ from snake_hw.mock_hardware_node import twin_diagnostics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import TerrainProfile
 from snake_ros import cdrpack, msgconv, topics
-from snake_ros.robot_state import Out, RobotStateStream
+from snake_ros.robot_state import Out, RobotStateStream, Tf
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
@@ -83,6 +83,20 @@ TOPIC_TYPES = {
 LATCHED_TOPICS = (topics.TERRAIN, topics.ROBOT_DESCRIPTION, topics.TF_STATIC, topics.TERRAIN_MARKERS)
 # What the mock node publishes besides (its rate), so an in-process bag has every topic of a ROS one.
 DIAGNOSTICS_PERIOD = 1.0  # s of twin time, as mock_hardware_node
+
+
+def _tf_bytes(tf: Tf) -> bytes:
+    return cdrpack.tf_message(tf.stamp, tf.transforms)
+
+
+def _joint_states_bytes(joints: tuple[str, ...]) -> Callable[[MotorReadings], bytes]:
+    return lambda m: cdrpack.joint_states(m, joints)
+
+
+def _valid_positions(m: MotorReadings, joints: tuple[str, ...]) -> dict[str, float]:
+    """What the robot state node reads from /joint_states: the joints that read validly."""
+    index = {n: i for i, n in enumerate(m.name)}
+    return {n: float(m.position[index[n]]) for n in joints if n in index and bool(m.valid[index[n]])}
 
 
 class InProcessError(Exception):
@@ -194,6 +208,7 @@ class InProcessTrial:
                 bag.add_topic(topic, type_name, [LATCHED_QOS if topic in LATCHED_TOPICS else DATA_QOS])
         self.rec = _Recorder(bag)
         self.robot_state = RobotStateStream(config) if spec.record else None
+        self._joint_states = _joint_states_bytes(config.robot.pitch_names)
 
     # ---- the loop ---------------------------------------------------------------------------------
 
@@ -282,9 +297,8 @@ class InProcessTrial:
             latest.motors = m
             rec.pack(topics.MOTOR_STATES, cdrpack.motor_states, m, m.stamp)
             if state is not None:
-                joints = msgconv.joint_states_to_msg(m, state.pitch_names)
-                rec.write(topics.JOINT_STATES, joints, m.stamp)
-                self._write_all(state.joints(m.stamp, msgconv.joint_positions_from_msg(joints)), m.stamp)
+                rec.pack(topics.JOINT_STATES, self._joint_states, m, m.stamp)
+                self._write_all(state.joints(m.stamp, _valid_positions(m, state.pitch_names)), m.stamp)
         for c in readings.contacts:
             b.add_contact(c)
             latest.contact = c
@@ -305,8 +319,11 @@ class InProcessTrial:
                 self._write_all(state.track(w.stamp, w.x, w.z), w.stamp)
 
     def _write_all(self, out: Out, t: float) -> None:
-        for topic, msg in out:
-            self.rec.write(topic, msg, t)
+        for topic, payload in out:
+            if isinstance(payload, Tf):
+                self.rec.pack(topic, _tf_bytes, payload, t)
+            else:
+                self.rec.write(topic, payload, t)
 
     def sample(self, t: float) -> Sample:
         """What the supervisor's subscriptions would hold now."""

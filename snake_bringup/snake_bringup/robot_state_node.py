@@ -18,7 +18,7 @@ from snake_core.config import ConfigError, load_config
 from snake_core.urdf import BASE_LINK, TRACKWAY_FRAME
 from snake_msgs.msg import ContactForces, TerrainProfile, TrialStatus, WheelTracking
 from snake_ros import msgconv, topics
-from snake_ros.robot_state import Out, RobotStateStream
+from snake_ros.robot_state import Out, RobotStateStream, to_msg
 
 
 class RobotStateNode(Node):
@@ -59,7 +59,7 @@ class RobotStateNode(Node):
 
     def _publish(self, out: Out) -> None:
         for topic, msg in out:
-            self.pubs[topic].publish(msg)
+            self.pubs[topic].publish(to_msg(msg))
 
     def _on_joints(self, msg: JointState) -> None:
         stamp = msgconv.from_time(msg.header.stamp)

@@ -16,6 +16,10 @@ from snake_core.urdf import Transform, quat_mul
 FloatArray = NDArray[np.float64]
 Quat = tuple[float, float, float, float]
 Vec = tuple[float, float, float]
+# The arms' drops are settled when a fit moves none by more than this (m): a hundredth of TF's 1 mm
+# agreement with the twin (test_robot_state_bag), a fifteenth of what one encoder tick (4096 per turn)
+# moves a wheel 0.1 m from its joint (0.15 mm).
+DROP_SETTLED = 1e-5
 
 
 class RobotStateError(Exception):
@@ -35,28 +39,42 @@ def tracked_chain_points(theta: ArrayLike, lengths: ArrayLike) -> FloatArray:
 
 
 def fit_base_and_arms(
-    theta: ArrayLike, lengths: ArrayLike, x: ArrayLike, z: ArrayLike, travel: float, iterations: int = 10
+    theta: ArrayLike,
+    lengths: ArrayLike,
+    x: ArrayLike,
+    z: ArrayLike,
+    travel: float,
+    iterations: int = 10,
+    initial: ArrayLike | None = None,
 ) -> tuple[float, float, float, FloatArray]:
     """The base (as fit_base) and how far each wheel 1..10 hangs on its arm (S1.4), 0..``travel`` m.
 
     An unloaded wheel hangs below its joint along its link's normal; the tracking sees the wheel. The
     drop of each is the tracked point's offset from its joint along -normal, clipped to the arm's
-    travel; the base is fitted again to the joints shifted by those drops, a few times over.
+    travel; the base is fitted again to the joints shifted by those drops, until the drops settle
+    (within DROP_SETTLED) or ``iterations`` fits. The iteration converges linearly (each fit removes
+    about 40 % of the drops' error), so ``initial``, the previous sample's drops, saves most fits.
     """
     th = np.asarray(theta, dtype=float)
     phi = np.concatenate([[0.0], -np.cumsum(th)])  # pitches of links 0..10 with phi_0 = 0
-    normal = np.stack([-np.sin(phi[:10]), np.cos(phi[:10])], axis=1)  # wheel k+1 on link k
-    seen = np.stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)], axis=1)
-    drops = np.zeros(10)
+    normal = np.column_stack([-np.sin(phi[:10]), np.cos(phi[:10])])  # wheel k+1 on link k
+    seen = _seen(x, z)
+    model = tracked_chain_points(th, lengths)
+    ok = _usable(seen, model)
+    drops = np.zeros(10) if initial is None else np.clip(np.asarray(initial, dtype=float), 0.0, travel)
     shift = np.zeros((11, 2))
     for _ in range(max(iterations, 1)):
         shift[:10] = -drops[:, None] * normal
-        bx, bz, b_phi = fit_base(th, lengths, x, z, shift)
+        bx, bz, b_phi = _rigid_fit(model + shift, seen, ok)
         c, s = math.cos(b_phi), math.sin(b_phi)
-        joints = tracked_chain_points(th, lengths) @ np.array([[c, s], [-s, c]]) + (bx, bz)
-        world_normal = normal @ np.array([[c, s], [-s, c]])
-        offset = np.sum((seen[:10] - joints[:10]) * world_normal, axis=1)
-        drops = np.clip(np.nan_to_num(-offset, nan=0.0), 0.0, travel)
+        rot = np.array([[c, s], [-s, c]])
+        joints = model[:10] @ rot + (bx, bz)
+        offset = np.sum((seen[:10] - joints) * (normal @ rot), axis=1)
+        new = np.clip(np.nan_to_num(-offset, nan=0.0), 0.0, travel)
+        settled = bool(np.all(np.abs(new - drops) <= DROP_SETTLED))
+        drops = new
+        if settled:  # the fit just made was with these drops: one more would repeat it
+            break
     return bx, bz, b_phi, drops
 
 
@@ -71,12 +89,25 @@ def fit_base(
     model = tracked_chain_points(theta, lengths)
     if shift is not None:
         model = model + shift  # where each tracked point sits relative to its joint, in the phi_0 = 0 frame
-    seen = np.stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)], axis=1)
+    seen = _seen(x, z)
+    return _rigid_fit(model, seen, _usable(seen, model))
+
+
+def _seen(x: ArrayLike, z: ArrayLike) -> FloatArray:
+    return np.column_stack([np.asarray(x, dtype=float), np.asarray(z, dtype=float)])
+
+
+def _usable(seen: FloatArray, model: FloatArray) -> NDArray[np.bool_]:
+    """The finite tracked points; raises when there are too few for a pose."""
     if seen.shape != model.shape:
         raise RobotStateError(f"{seen.shape[0]} tracked points, expected {model.shape[0]} (wheels 1..10, active wheel)")
-    ok = np.all(np.isfinite(seen), axis=1)
+    ok: NDArray[np.bool_] = np.all(np.isfinite(seen), axis=1)
     if ok.sum() < 2:
         raise RobotStateError(f"only {int(ok.sum())} tracked point(s) are finite; a pose needs two")
+    return ok
+
+
+def _rigid_fit(model: FloatArray, seen: FloatArray, ok: NDArray[np.bool_]) -> tuple[float, float, float]:
     a, b = model[ok], seen[ok]
     ca, cb = a.mean(axis=0), b.mean(axis=0)
     da, db = a - ca, b - cb
@@ -216,6 +247,7 @@ class BasePoseEstimator:
         self.angles: list[FloatArray] = []
         self.pending: list[tuple[float, FloatArray, FloatArray]] = []
         self.dropped = 0
+        self._drops: FloatArray | None = None  # the last fit's arm drops: the next fit starts there
 
     def add_joints(self, stamp: float, positions: dict[str, float]) -> list[BasePose]:
         """Record one joint state; returns the base poses that became ready."""
@@ -258,7 +290,8 @@ class BasePoseEstimator:
                 keep.append((stamp, x, z))
                 continue
             try:
-                bx, bz, phi0, drops = fit_base_and_arms(theta, self.lengths, x, z, self.travel)
+                bx, bz, phi0, drops = fit_base_and_arms(theta, self.lengths, x, z, self.travel, initial=self._drops)
+                self._drops = drops
                 out.append(BasePose(stamp, bx, bz, phi0, tuple(float(d) for d in drops)))
             except RobotStateError:
                 self.dropped += 1

@@ -265,3 +265,32 @@ def trial_status(t: float, trial_id: str, controller: str, case: str, status: An
     w.f64(float(status.distance))
     w.u32(int(status.stalls))
     return w.getvalue()
+
+
+_F64X7 = struct.Struct("<7d")
+
+
+def tf_message(t: float, transforms: Sequence[Any]) -> bytes:
+    """tf2_msgs/msg/TFMessage of msgconv.tf_to_msg(t, transforms) (snake_core.urdf.Transform records)."""
+    w = Writer()
+    w.u32(len(transforms))
+    for tr in transforms:
+        w.stamp(t)
+        _CONSTANT.frame_and_names(w, tr.parent, None)
+        _CONSTANT.frame_and_names(w, tr.child, None)
+        w.align(8)
+        w.raw(_F64X7.pack(*tr.translation, *tr.rotation))
+    return w.getvalue()
+
+
+def joint_states(r: MotorReadings, joints: Sequence[str]) -> bytes:
+    """sensor_msgs/msg/JointState of msgconv.joint_states_to_msg(r, joints): the named joints that read validly."""
+    index = {n: i for i, n in enumerate(r.name)}
+    rows = [index[n] for n in joints if n in index and bool(r.valid[index[n]])]
+    w = Writer()
+    w.stamp(r.stamp)
+    _CONSTANT.frame_and_names(w, "", tuple(r.name[i] for i in rows))
+    w.f64s(np.asarray(r.position, dtype=float)[rows])
+    w.f64s(np.asarray(r.velocity, dtype=float)[rows])
+    w.f64s(np.asarray(r.effort, dtype=float)[rows])
+    return w.getvalue()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from numpy.typing import ArrayLike
@@ -24,7 +25,23 @@ from snake_core.urdf import (
 )
 from snake_ros import msgconv, topics
 
-Out = list[tuple[str, Any]]  # (topic, message) in the order they are to be published
+
+@dataclass(frozen=True)
+class Tf:
+    """One tf2_msgs/TFMessage: ``transforms`` stamped ``stamp`` (msgconv.tf_to_msg or cdrpack.tf_message)."""
+
+    stamp: float
+    transforms: list[Transform]
+
+
+# (topic, payload) in the order they are to be published: a Tf record for /tf and /tf_static (the
+# in-process runner encodes those straight to CDR), a message for the rest
+Out = list[tuple[str, Any]]
+
+
+def to_msg(payload: Any) -> Any:
+    """The ROS message of a payload (a Tf record becomes its TFMessage)."""
+    return msgconv.tf_to_msg(payload.stamp, payload.transforms) if isinstance(payload, Tf) else payload
 
 
 class RobotStateStream:
@@ -56,7 +73,7 @@ class RobotStateStream:
         static = [Transform(WORLD_FRAME, TRACKWAY_FRAME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))]
         if self.publish_links:
             static += self.tree.fixed_transforms()
-        out.append((topics.TF_STATIC, msgconv.tf_to_msg(now, static)))
+        out.append((topics.TF_STATIC, Tf(now, static)))
         return out
 
     def joints(self, stamp: float, positions: dict[str, float]) -> Out:
@@ -65,7 +82,7 @@ class RobotStateStream:
         if self.publish_links:
             transforms = self.tree.moving_transforms(positions)
             if transforms:
-                out.append((topics.TF, msgconv.tf_to_msg(stamp, transforms)))
+                out.append((topics.TF, Tf(stamp, transforms)))
         return out + self._base(self.estimator.add_joints(stamp, positions))
 
     def joint_angles(self, stamp: float, angles: Sequence[float]) -> Out:
@@ -81,7 +98,7 @@ class RobotStateStream:
         for p in poses:
             # the wheels' arms (S1.4) are not sensed: their drop comes with the base from the tracking
             arms = self.tree.moving_transforms(dict(zip(self.arms, p.arms, strict=True)))
-            out.append((topics.TF, msgconv.tf_to_msg(p.stamp, [base_transform(p.x, p.z, p.phi0), *arms])))
+            out.append((topics.TF, Tf(p.stamp, [base_transform(p.x, p.z, p.phi0), *arms])))
         return out
 
     def contact(self, readings: ContactReadings) -> Out:

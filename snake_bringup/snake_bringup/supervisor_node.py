@@ -73,6 +73,7 @@ WATCH_GAP = 0.5  # s
 # DDS discovery of a node that was already there takes a moment.
 CONFLICT_GRACE = 1.0  # s, wall clock
 CONFLICT_EVERY = 0.5  # s, wall clock between graph checks
+CLOCK_LEAP = 30.0  # s of trial clock between two status ticks (0.1 s apart): only a second /clock makes that
 RECORDER_TAIL = 0.5  # s, wall clock between the trial's last status and the recorder's stop
 CONFLICT_ACK_TIMEOUT = 3.0  # s, wall clock a refused supervisor waits for the other to have its status
 # Who may publish /motor_commands: the trial's controller node and this supervisor (the climb).
@@ -129,6 +130,7 @@ class SupervisorNode(Node):
         self.trial_dir = Path(trial_dir) if trial_dir else Path("runs") / ident.folder
         self.finished = False
         self.stop_recorder = False  # the recorder is to be stopped once the trial is over
+        self._last_tick: float | None = None  # the trial clock at the last status tick
         self.exit_code = EXIT_ABORTED
         self.wall_start = time.monotonic()
 
@@ -209,9 +211,10 @@ class SupervisorNode(Node):
             component = name.split(":", 1)[0]
             if level >= 1:
                 self._complaints[component] = message
-            if self.lifecycle is not None and component in topics.HARDWARE_NODES:
-                self._check_lifecycle(component, {kv.key: kv.value for kv in status.values})
             self.execute(self.engine.handle(Diagnostic(name, level, message, fault), self.now()))
+            # an ERROR names its own fault (a second bus node's port_busy comes with "unconfigured")
+            if self.lifecycle is not None and component in topics.HARDWARE_NODES and level < 2:
+                self._check_lifecycle(component, {kv.key: kv.value for kv in status.values})
 
     def _check_lifecycle(self, component: str, values: dict[str, str]) -> None:
         """A hardware node that leaves active once the trial has the robot ends the trial, named."""
@@ -282,10 +285,31 @@ class SupervisorNode(Node):
 
     def _tick(self) -> None:
         t = self.now()
+        if self._clock_jumped(t):
+            return
         if not self.engine.done and not self.engine.commanding:
             self.execute(self.engine.tick(self._sample(t)))
         if not self.finished:
             self._publish_status(t)
+
+    def _clock_jumped(self, t: float) -> bool:
+        """A trial clock that runs backwards, or leaps ahead, while the trial runs: a second /clock.
+
+        The twin's clock never runs backwards once the trial runs, and this node, starved of CPU on a
+        loaded machine, may miss ticks but not CLOCK_LEAP of them; either ends the trial before a rule
+        reads the foreign time (the graph check finds the second publisher too, but only every
+        CONFLICT_EVERY of wall time, and a rule could fire on the leap first).
+        """
+        last, self._last_tick = self._last_tick, t
+        if self.hardware != "sim" or last is None or self.engine.ended or self.engine.stage.name != "RUNNING":
+            return False
+        if t >= last - 1e-3 and t - last <= CLOCK_LEAP:
+            return False
+        who = ", ".join(_who(i) for i in self.get_publishers_info_by_topic(topics.CLOCK))
+        what = f"the trial clock jumped from {last:.3f} s to {t:.3f} s: a second /clock publisher? ({who})"
+        self.get_logger().error(what)
+        self.execute(self.engine.handle(Conflict(what, "second_clock"), self.now()))
+        return True
 
     def _climb_tick(self) -> None:
         if self.engine.commanding:
@@ -458,7 +482,8 @@ class SupervisorNode(Node):
         if now < self._watch_from or self.engine.stage.name != "RUNNING":
             return
         silent = now - self.trial.liveness_timeout
-        for name, what in (("motor", "motor states came"), ("status", "controller status came")):
+        # the controller first: when both are silent on the twin, the twin is waiting for the controller
+        for name, what in (("status", "controller status came"), ("motor", "motor states came")):
             # a stream not yet heard from counts from the trial's start, not from the epoch
             if self.last_seen.get(name, self._running_since) < silent:
                 why = f"no {what} for {self.trial.liveness_timeout:.1f} s (node stopped?)"

@@ -542,7 +542,7 @@ class BusNode(LifecycleNode):
         deadline = time.monotonic() + wait
         while ok() and time.monotonic() < deadline and self.diag_pub.get_subscription_count() == 0:
             executor.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 0.5
+        end = time.monotonic() + 1.5  # a long-lived node's subscription may match later than the first one
         while ok() and time.monotonic() < end:
             self.publish_diagnostics()
             executor.spin_once(timeout_sec=0.1)

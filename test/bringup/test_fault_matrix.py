@@ -2,7 +2,8 @@
 
 Robot path: the real bus node and bridge against the pty emulators; twin path: the mock hardware node.
 For every fault: result.json's end reason names it, /diagnostics carried it (where the node that
-reports it is alive), and the servos are safe within SAFE_WITHIN s of the injection: torque off, or
+reports it is alive), and the servos are safe within SAFE_WITHIN s of the injection (on the twin, s of
+the twin's clock, which a frozen controller slows to one period per lockstep timeout): torque off, or
 position mode holding the present angle (or stopped by a tripped watchdog), the Bus Watchdog armed.
 docs/safety.md gives the figures this test measures (`-s` prints them).
 """
@@ -175,6 +176,10 @@ def _servos_safe(chain: DynamixelChain, ids: list[int]) -> str:
     return ""
 
 
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec) + float(msg.header.stamp.nanosec) * 1e-9
+
+
 def _twin_safe(states: Any) -> str:
     if states is None:
         return "no motor states"
@@ -237,15 +242,21 @@ def _inject_and_judge(
     assert w.status is not None and w.status.phase == 3, "trial never reached RUNNING"
     time.sleep(0.5)
     t_fault = time.monotonic()
+    # the twin's own clock at the injection: a frozen controller freezes the lockstep twin's time too,
+    # so its hold comes 100 ms of twin time later, however long that takes on the wall clock
+    sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
     inject(trial)
     # safe state, watched from the injection on
     ids = list(load_config(trial.config_dir).motors.pitch_ids)
     safe_at = None
     why = ""
     while time.monotonic() < t_fault + SAFE_WITHIN + 30.0:
-        why = _servos_safe(trial.chain, ids) if trial.chain is not None else _twin_safe(w.states)
+        states = w.states
+        why = _servos_safe(trial.chain, ids) if trial.chain is not None else _twin_safe(states)
         if not why:
             safe_at = time.monotonic()
+            if sim_fault is not None:  # judged on the twin's clock (see above)
+                safe_at = t_fault + max(0.0, _stamp(states) - sim_fault)
             break
         time.sleep(0.01)
     output = trial.process.communicate(timeout=120)[0]
@@ -510,7 +521,9 @@ def test_robot_full_disk(robot: Trial) -> None:
             with filler.open("wb") as fh:
                 fh.write(b"\0" * max(0, free - 600 * 1024))
 
-        figures = run_fault(robot, fill, reason=("recorder: disk full",), fault=("disk_full",), diag="disk_full")
+        figures = run_fault(
+            robot, fill, reason=("recorder: bag write failed: disk full",), fault=("disk_full",), diag="disk_full"
+        )
         FIGURES["robot.full_disk"] = figures
         bag = next(robot.out.glob("*/bag"))
         from rosbags.highlevel import AnyReader

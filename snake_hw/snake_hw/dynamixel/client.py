@@ -878,7 +878,8 @@ class DynamixelBus:
                     )
                 )
             elif s.error & ERROR_ALERT:
-                out.append((s, 2, "alert bit set in the status packet"))
+                # WARN until Hardware Error Status (addr 70), read on the next housekeeping, names the error
+                out.append((s, 1, "alert bit set in the status packet: reading Hardware Error Status (addr 70)"))
             elif not s.valid:
                 out.append((s, 2 if self._silent(s) else 1, s.last_problem or "no reading yet"))
             else:

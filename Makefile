@@ -68,7 +68,7 @@ firmware:
 	@$(MAKE) --no-print-directory -C firmware OUT=$(CURDIR)/build/firmware
 
 pytest: setup firmware
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest --durations=25
 
 # A stock workspace: the repository copied to build/ws/src/snake, then plain `colcon list` (every
 # package found, no --base-paths) and `colcon build` there, as a ROS user runs them

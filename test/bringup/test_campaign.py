@@ -35,11 +35,11 @@ def snake(*args: str, timeout: float = 1400) -> subprocess.CompletedProcess[str]
     return subprocess.run([SNAKE, *args], capture_output=True, text=True, timeout=timeout, check=False)
 
 
-# 40 full-length twin trials and their analysis: a few minutes on a quiet 2-core machine, more when loaded.
-@pytest.mark.timeout(1500)
+# 40 twin trials of 8 s and their analysis; the full-length study (8 x 5 x 5) is bench/bench_campaign.py.
+@pytest.mark.timeout(900)
 def test_every_controller_on_every_case_with_its_report(tmp_path: Path) -> None:
     out = tmp_path / "campaign"
-    run = snake("campaign", "--trials", "1", "--jobs", "2", "--out", str(out))
+    run = snake("campaign", "--trials", "1", "--jobs", "2", "--max-duration", "8", "--out", str(out))
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     results = [json.loads(p.read_text()) for p in sorted(out.glob("*/result.json"))]
     assert {(r["controller"], r["case"]) for r in results} == {(c, k) for c in EIGHT for k in CASE_NAMES}

@@ -29,6 +29,7 @@ motors:
   latency_timer: 1 ms      # FTDI latency timer of the U2D2 (udev rule in docs/hardware.md)
   retry_budget: 12 ms
   lost_after: 500 ms
+  silent_after: 250 ms     # one servo unanswered this long (8 cycles at 31 Hz): servo_silent, the trial ends
   reopen_period: 500 ms
   housekeeping_period: 1 s
   torque_on_start: true

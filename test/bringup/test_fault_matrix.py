@@ -144,6 +144,10 @@ def _config(tmp: Path, chain: DynamixelChain | None, board: ArduinoBoard | None)
     text = hardware.read_text().replace("domain_id: 57", f"domain_id: {os.environ['ROS_DOMAIN_ID']}")
     if chain is not None and board is not None:
         text = text.replace("/dev/ttyUSB0", str(chain.path)).replace("/dev/ttyACM0", str(board.path))
+        # The emulated chain answers from a thread of this test process, which also spins the watcher
+        # node: on a loaded machine it can go unanswered for a few hundred ms, which a servo on the
+        # robot's bus never does. The silent-servo rows then take 1 s to be named, not 0.25 s.
+        text = text.replace("silent_after: 250 ms", "silent_after: 1 s")
     hardware.write_text(text)
     return config_dir
 
@@ -480,30 +484,29 @@ TWIN_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
 }
 
 
-# `make test` runs the cases that exercise the hardware side's own reactions (about 2 minutes); the whole
-# matrix, robot and twin, runs with SNAKE_FAULT_MATRIX=full (docs/safety.md has its figures).
-FULL = os.environ.get("SNAKE_FAULT_MATRIX", "") == "full"
-CI_CASES = ("stale_commander", "chain_break", "foreign_publisher")
+# `make test` runs the whole matrix, robot and twin (about 7 minutes on a loaded 2-core machine;
+# docs/safety.md has its figures). SNAKE_FAULT_MATRIX=quick runs three rows, for a quick look while
+# working on the safety layer.
+QUICK = os.environ.get("SNAKE_FAULT_MATRIX", "") == "quick"
+QUICK_CASES = ("stale_commander", "chain_break", "foreign_publisher")
 
 
-def _selected(cases: dict[str, Any], ci: tuple[str, ...]) -> list[str]:
-    return list(cases) if FULL else [c for c in cases if c in ci]
+def _selected(cases: dict[str, Any]) -> list[str]:
+    return [c for c in cases if c in QUICK_CASES] if QUICK else list(cases)
 
 
-@pytest.mark.parametrize("case", _selected(ROBOT_CASES, CI_CASES))
+@pytest.mark.parametrize("case", _selected(ROBOT_CASES))
 def test_robot_fault(robot: Trial, case: str) -> None:
     inject, expect = ROBOT_CASES[case]
     FIGURES[f"robot.{case}"] = run_fault(robot, inject, **expect)
     print(f"robot {case}: {FIGURES[f'robot.{case}']}")
 
 
-if FULL:  # the twin path of the matrix: SNAKE_FAULT_MATRIX=full
-
-    @pytest.mark.parametrize("case", list(TWIN_CASES))
-    def test_twin_fault(twin: Trial, case: str) -> None:
-        inject, expect = TWIN_CASES[case]
-        FIGURES[f"twin.{case}"] = run_fault(twin, inject, **expect)
-        print(f"twin {case}: {FIGURES[f'twin.{case}']}")
+@pytest.mark.parametrize("case", _selected(TWIN_CASES))
+def test_twin_fault(twin: Trial, case: str) -> None:
+    inject, expect = TWIN_CASES[case]
+    FIGURES[f"twin.{case}"] = run_fault(twin, inject, **expect)
+    print(f"twin {case}: {FIGURES[f'twin.{case}']}")
 
 
 def test_robot_full_disk(robot: Trial) -> None:

@@ -126,7 +126,9 @@ def test_10000_lines_at_23_hz_without_a_checksum_error(listener, start_node, sim
     log = board.lines()
     acks = [n for n, (_, line) in enumerate(log) if line.startswith("$ACK,RATE,23")]
     assert acks, "the board never acknowledged $RATE,23"
-    sim = np.array([t for t, line in log[acks[0] + 2 :] if line.startswith("$SNK")])
+    # after the ACK, a line or two may still leave on the old schedule: the command reaches the board at
+    # a moment of simulated time set by the host's speed, possibly while a line waits in the UART buffer
+    sim = np.array([t for t, line in log[acks[0] + 3 :] if line.startswith("$SNK")])
     assert len(sim) > 9_900
     periods = np.diff(sim)
     assert np.mean(periods) == pytest.approx(1 / 23.0, rel=0.001)

@@ -61,6 +61,13 @@ class MotorsConfig:
         0.012, unit="s", ge=0.0, le=0.5, doc="time one cycle may spend retrying a failed read before giving up"
     )
     lost_after: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="no servo answering this long: the bus is lost")
+    silent_after: float = spec(
+        0.25,
+        unit="s",
+        ge=0.05,
+        le=5.0,
+        doc="one servo not answering this long (and 3 cycles): it is silent, an ERROR that ends the trial",
+    )
     reopen_period: float = spec(0.5, unit="s", gt=0.0, le=10.0, doc="how often a lost port is reopened")
     housekeeping_period: float = spec(
         1.0, unit="s", gt=0.0, le=60.0, doc="how often temperature (addr 146) and voltage (addr 144) are read"

@@ -33,7 +33,6 @@ from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.protocol import ERROR_ALERT, ProtocolError, decode_fast_sync_status, signed, u16, u32
 
 STARTUP_SLACK_MS = 20.0
-SILENT_AFTER = 0.25  # s without an answer before a servo counts as silent (an ERROR: the trial ends)
 ROLE_PITCH = "pitch"
 ROLE_YAW = "yaw"
 ROLE_WHEEL = "wheel"
@@ -834,14 +833,21 @@ class DynamixelBus:
         try:
             for s in servos:
                 self.stats.transactions += 1
-                result, _error = self.ph.reboot(port, s.id)
-                if result != COMM_SUCCESS:
-                    raise BusError(f"{s.label()} did not acknowledge the reboot: {self._why(result, 0)}")
-                deadline = time.monotonic() + 2.0
-                while self._ping(s, attempts=1) is None:
-                    if time.monotonic() > deadline:
-                        raise BusError(f"{s.label()} did not come back within 2 s of its reboot")
-                    time.sleep(0.02)
+                for attempt in (1, 2):
+                    result, _error = self.ph.reboot(port, s.id)
+                    deadline = time.monotonic() + 2.0
+                    while self._ping(s, attempts=1) is None:
+                        if time.monotonic() > deadline:
+                            raise BusError(f"{s.label()} did not come back within 2 s of its reboot")
+                        time.sleep(0.02)
+                    if result == COMM_SUCCESS:
+                        break
+                    # no status packet: a lost reply, or a lost instruction. Hardware Error Status
+                    # (addr 70) tells them apart: a servo that rebooted has none.
+                    if self._read_block(s, ct.HARDWARE_ERROR_STATUS, 1)[0] == 0:
+                        break
+                    if attempt == 2:
+                        raise BusError(f"{s.label()} did not acknowledge the reboot: {self._why(result, 0)}")
                 s.hardware_error = 0
                 s.error = 0
                 s.torque = False
@@ -938,9 +944,9 @@ class DynamixelBus:
         return failed
 
     def _silent(self, s: Servo) -> bool:
-        """Silent, not just late: more than 2 cycles missed and nothing heard for SILENT_AFTER (a stalled host
-        or a starved emulator misses cycles, not a quarter second)."""
-        return not s.valid and s.misses > 2 and time.monotonic() - s.last_seen > SILENT_AFTER
+        """Silent, not just late: more than 2 cycles missed and nothing heard for motors.silent_after (a
+        stalled host or a starved emulator misses cycles, not a quarter second)."""
+        return not s.valid and s.misses > 2 and time.monotonic() - s.last_seen > self.cfg.silent_after
 
     def faults(self) -> list[tuple[str, str]]:
         """(code, message) of every fault that must end a trial (docs/safety.md), worst first."""

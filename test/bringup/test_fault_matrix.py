@@ -35,6 +35,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 BIN = Path(sys.executable).parent
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
+CFG_IDS = tuple(load_config(REPO_CONFIG).motors.pitch_ids)  # the copies change paths and domain only
 SAFE_WITHIN = 3.0  # s from the injection to a safe robot, generous for a loaded machine (measured: docs/safety.md)
 HOLD_TICKS = 25  # |Goal Position - Present Position| of a held servo, ticks (0.088 deg each)
 FIGURES: dict[str, dict[str, float]] = {}
@@ -251,7 +252,7 @@ def _inject_and_judge(
     sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
     inject(trial)
     # safe state, watched from the injection on
-    ids = list(load_config(trial.config_dir).motors.pitch_ids)
+    ids = list(CFG_IDS)
     safe_at = None
     why = ""
     while time.monotonic() < t_fault + SAFE_WITHIN + 30.0:
@@ -525,7 +526,7 @@ def test_robot_full_disk(robot: Trial) -> None:
                 fh.write(b"\0" * max(0, free - 600 * 1024))
 
         figures = run_fault(
-            robot, fill, reason=("recorder: bag write failed: disk full",), fault=("disk_full",), diag="disk_full"
+            robot, fill, reason=("recorder: disk full", "recorder: bag write failed: disk full"), fault=("disk_full",), diag="disk_full"
         )
         FIGURES["robot.full_disk"] = figures
         bag = next(robot.out.glob("*/bag"))

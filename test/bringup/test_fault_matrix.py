@@ -526,7 +526,11 @@ def test_robot_full_disk(robot: Trial) -> None:
                 fh.write(b"\0" * max(0, free - 600 * 1024))
 
         figures = run_fault(
-            robot, fill, reason=("recorder: disk full", "recorder: bag write failed: disk full"), fault=("disk_full",), diag="disk_full"
+            robot,
+            fill,
+            reason=("recorder: disk full", "recorder: bag write failed: disk full"),
+            fault=("disk_full",),
+            diag="disk_full",
         )
         FIGURES["robot.full_disk"] = figures
         bag = next(robot.out.glob("*/bag"))

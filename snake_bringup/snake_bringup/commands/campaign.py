@@ -27,22 +27,7 @@ HELP = "run many twin trials in-process (resumable, parallel), then analyse them
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--controllers",
-        type=name_list,
-        nargs="+",
-        action=NameList,
-        default=None,
-        help="controller names, comma- or space-separated (default: the paper's eight)",
-    )
-    parser.add_argument(
-        "--cases",
-        type=name_list,
-        nargs="+",
-        action=NameList,
-        default=list(CASE_NAMES),
-        help="cases, comma- or space-separated (default: i,ii,iii,iv,v)",
-    )
+    add_selection_arguments(parser, "the paper's eight", list(CASE_NAMES))
     parser.add_argument(
         "--trials", type=positive_int, default=5, help="trials per controller and case, one seed each (default 5)"
     )
@@ -59,6 +44,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="end each trial after this many seconds (default: trial.max_duration)",
     )
+    add_run_arguments(parser)
+
+
+def add_selection_arguments(parser: argparse.ArgumentParser, controllers: str, cases: list[str]) -> None:
+    """--controllers and --cases, shared with `snake sweep` (defaults: what ``controllers`` says, ``cases``)."""
+    parser.add_argument(
+        "--controllers",
+        type=name_list,
+        nargs="+",
+        action=NameList,
+        default=None,
+        help=f"controller names, comma- or space-separated (default: {controllers})",
+    )
+    parser.add_argument(
+        "--cases",
+        type=name_list,
+        nargs="+",
+        action=NameList,
+        default=cases,
+        help=f"cases, comma- or space-separated (default: {','.join(cases)})",
+    )
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """--config-dir, --no-analysis, --vary and --ray-address, shared with `snake sweep`."""
     parser.add_argument(
         "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
     )

@@ -9,32 +9,16 @@ import time
 from pathlib import Path
 
 from snake_bringup.campaign import CampaignError, Progress, outcome_reasons
-from snake_bringup.commands.campaign import add_vary_arguments, parse_varies, selection_problem
+from snake_bringup.commands.campaign import add_run_arguments, add_selection_arguments, parse_varies, selection_problem
 from snake_bringup.sweep import SweepError, manifest, plan_sweep, points, run_sweep, write_manifest
-from snake_core.argtypes import NameList, duration, existing_dir, int_range, out_dir, positive_int, seed
-from snake_core.argtypes import names as name_list
+from snake_core.argtypes import duration, int_range, out_dir, positive_int, seed
 from snake_core.config import load_config
 
 HELP = "sweep config values (gains, twin ranges) over a grid or a random sample, locally or on Ray, then analyse"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--controllers",
-        type=name_list,
-        nargs="+",
-        action=NameList,
-        default=None,
-        help="controller names, comma- or space-separated (default: controllers.default)",
-    )
-    parser.add_argument(
-        "--cases",
-        type=name_list,
-        nargs="+",
-        action=NameList,
-        default=["i"],
-        help="cases, comma- or space-separated (default: i)",
-    )
+    add_selection_arguments(parser, "controllers.default", ["i"])
     parser.add_argument(
         "--trials", type=positive_int, default=2, help="seeds per point, controller and case (default 2)"
     )
@@ -50,11 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="local trials in parallel (default: the cores)",
     )
     parser.add_argument("--out", type=out_dir, default=Path("runs/sweep"), help="sweep folder (default runs/sweep)")
-    parser.add_argument(
-        "--config-dir", type=existing_dir, default=None, help="config directory (default: the shipped one)"
-    )
-    parser.add_argument("--no-analysis", action="store_true", help="run the trials only")
-    add_vary_arguments(parser)
+    add_run_arguments(parser)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ import contextlib
 import os
 import select
 import threading
+import time
 import tty
 from pathlib import Path
 from typing import Self
@@ -22,6 +23,7 @@ class PtyDevice:
         self.path = Path(path)
         self.master: int | None = None
         self._slave: int | None = None
+        self._retired: list[int] = []  # descriptors of pulled ptys, closed only by close()
         self.plug()
 
     @property
@@ -45,19 +47,33 @@ class PtyDevice:
         tmp.replace(self.path)
 
     def pull(self) -> None:
-        """The cable is pulled: the device path disappears and the driver's open descriptor hangs up."""
+        """The cable is pulled: the device path disappears and the driver's open descriptor hangs up.
+
+        The pty's ends are released by pointing their descriptors at /dev/null (dup2), not by closing
+        them: a serving thread may be inside select() or read() on the number, and a closed number is
+        given to the next file this process opens, which that thread would then read from or write to
+        (a config file read empty was seen in the fault matrix). close() frees the numbers.
+        """
         with contextlib.suppress(FileNotFoundError):
             self.path.unlink()
-        for fd in (self.master, self._slave):
-            if fd is not None:
-                with contextlib.suppress(OSError):
-                    os.close(fd)
+        held = [fd for fd in (self.master, self._slave) if fd is not None]
         self.master = self._slave = None
+        if not held:
+            return
+        null = os.open(os.devnull, os.O_RDWR)
+        try:
+            for fd in held:
+                with contextlib.suppress(OSError):
+                    os.dup2(null, fd)  # the pty end's last reference goes: the driver's side hangs up
+                self._retired.append(fd)
+        finally:
+            os.close(null)
 
     def read(self, timeout: float) -> bytes:
         """Whatever the driver sent, waiting up to ``timeout`` s; b'' when nothing came or unplugged."""
         fd = self.master
         if fd is None:
+            time.sleep(timeout)  # unplugged: nothing comes, as a select() that times out
             return b""
         try:
             ready, _, _ = select.select([fd], [], [], timeout)
@@ -88,7 +104,12 @@ class PtyDevice:
             view = view[n:]
 
     def close(self) -> None:
+        """Pull the cable and free every descriptor (call once no thread serves the device)."""
         self.pull()
+        for fd in self._retired:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._retired.clear()
 
 
 class EmulatedDevice:

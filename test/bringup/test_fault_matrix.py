@@ -272,7 +272,7 @@ def _inject_and_judge(
     assert result["outcome"] == "aborted", result
     assert any(r in result["reason"] for r in reason), (result["reason"], output[-2000:])
     # the code result.json names (contract 1; the engine's own for a node death or a conflict)
-    assert any(str(result.get("fault", "")).startswith(f) for f in fault), result
+    assert any(str(result.get("fault", "")).startswith(f) for f in fault), (result["reason"], result.get("fault"))
     figures = {"ended_after_s": t_end - t_fault}
     if diag is not None:
         seen = [f for f in w.faults(t_fault - 0.2) if f[2].startswith(diag)]

@@ -95,8 +95,7 @@ def _joint_states_bytes(joints: tuple[str, ...]) -> Callable[[MotorReadings], by
 
 def _valid_positions(m: MotorReadings, joints: tuple[str, ...]) -> dict[str, float]:
     """What the robot state node reads from /joint_states: the joints that read validly."""
-    index = {n: i for i, n in enumerate(m.name)}
-    return {n: float(m.position[index[n]]) for n in joints if n in index and bool(m.valid[index[n]])}
+    return {m.name[i]: float(m.position[i]) for i in m.valid_rows(joints)}
 
 
 class InProcessError(Exception):

@@ -7,6 +7,7 @@ tell which one ran. Fields mirror the messages of the same name (units and signs
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,11 @@ class MotorReadings:
 
     def index(self, name: str) -> int:
         return self.name.index(name)
+
+    def valid_rows(self, joints: Sequence[str]) -> list[int]:
+        """Rows of the named joints that read validly, in ``joints`` order (a silent servo is left out)."""
+        index = {n: i for i, n in enumerate(self.name)}
+        return [index[n] for n in joints if n in index and bool(self.valid[index[n]])]
 
     def select(self, names: tuple[str, ...], values: FloatArray) -> FloatArray:
         """``values`` (one of the arrays above) reordered to ``names``."""

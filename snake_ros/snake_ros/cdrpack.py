@@ -285,8 +285,7 @@ def tf_message(t: float, transforms: Sequence[Any]) -> bytes:
 
 def joint_states(r: MotorReadings, joints: Sequence[str]) -> bytes:
     """sensor_msgs/msg/JointState of msgconv.joint_states_to_msg(r, joints): the named joints that read validly."""
-    index = {n: i for i, n in enumerate(r.name)}
-    rows = [index[n] for n in joints if n in index and bool(r.valid[index[n]])]
+    rows = r.valid_rows(joints)
     w = Writer()
     w.stamp(r.stamp)
     _CONSTANT.frame_and_names(w, "", tuple(r.name[i] for i in rows))

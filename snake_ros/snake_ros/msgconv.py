@@ -217,8 +217,7 @@ def joint_states_to_msg(r: MotorReadings, joints: tuple[str, ...]) -> JointState
     REP 103: each pitch joint turns about its link's +y (the robot's left), so the position is the
     paper's theta_j and the effort its tau_j = k_tau * I_j unchanged (docs/conventions.md).
     """
-    index = {n: i for i, n in enumerate(r.name)}
-    rows = [index[n] for n in joints if n in index and bool(r.valid[index[n]])]
+    rows = r.valid_rows(joints)
     return JointState(
         header=header(r.stamp),
         name=[r.name[i] for i in rows],

@@ -77,9 +77,6 @@ class HardwareLifecycle:
             return False, "", self.refusal
         return not waiting, waiting, ""
 
-    def active(self) -> bool:
-        return all(m.state == State.PRIMARY_STATE_ACTIVE for m in self.nodes)
-
     def _step(self, m: _Managed, now: float) -> str:
         if m.busy:
             if now - m.busy_since > CALL_TIMEOUT:

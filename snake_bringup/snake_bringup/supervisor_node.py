@@ -308,7 +308,8 @@ class SupervisorNode(Node):
         who = ", ".join(_who(i) for i in self.get_publishers_info_by_topic(topics.CLOCK))
         what = f"the trial clock jumped from {last:.3f} s to {t:.3f} s: a second /clock publisher? ({who})"
         self.get_logger().error(what)
-        self.execute(self.engine.handle(Conflict(what, "second_clock"), self.now()))
+        # the trial ends at the last time read from its own clock, not at the foreign one
+        self.execute(self.engine.handle(Conflict(what, "second_clock"), last))
         return True
 
     def _climb_tick(self) -> None:

@@ -41,7 +41,11 @@ SRV_SETTLE = "/twin/settle"
 STAMP_SLACK = 1e-6
 CLOCK_HEARTBEAT = 0.1  # s of wall time between repeated /clock messages while the twin waits
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-GRAPH_PERIOD = 0.2  # s of wall time between checks of who publishes /motor_commands
+GRAPH_PERIOD = 0.2  # s of wall time between checks of who publishes /motor_commands and /clock
+# A message of the trial's nodes stamped this far past the twin's time read a clock that is not the twin's
+# (the twin's time only runs forward, and every node reads it from this node's /clock).
+FUTURE_STAMP = 0.1  # s
+FAULT_CLOCK = "second_clock"
 
 
 def twin_diagnostics(
@@ -117,6 +121,11 @@ class MockHardware:
         self.status_state = ControllerStatus.STATE_WAITING
         self.command_stamp = -math.inf
         self.trial_phase = TrialStatus.PHASE_IDLE  # the supervisor's, for the climb's lockstep
+        self.trial_stamp = -math.inf  # the supervisor's last status tick, for the end rules' lockstep
+        self.supervisor_late = False  # it missed a lockstep timeout: stepping without it until it speaks
+        self.config_status_period = 1.0 / config.trial.status_rate
+        self.status_period = self.config_status_period
+        self.clock_conflict = ""  # why the trial clock is not this node's alone (held until the next settle)
         self.lockstep_timeouts = 0
         self.started = True  # main() clears it when the supervisor is to run the start sequence
         self.bad_commands = 0
@@ -198,15 +207,52 @@ class MockHardware:
             # Like the bus node: refuse the whole command, keep the last goals, say what was wrong.
             self.bad_commands += 1
             self.node.get_logger().error(f"rejected /motor_commands: {exc}")
-        if msg.name:  # a waiting controller's empty command sets no goal: it is not the commander's period
-            self.command_stamp = max(self.command_stamp, msgconv.from_time(msg.header.stamp))
+        stamp = self.stamp_of(msg.header.stamp, "/motor_commands")
+        if msg.name and stamp is not None:  # a waiting controller's empty command is not the commander's period
+            self.command_stamp = max(self.command_stamp, stamp)
 
     def on_status(self, msg: ControllerStatus) -> None:
-        self.status_stamp = max(self.status_stamp, msgconv.from_time(msg.header.stamp))
+        stamp = self.stamp_of(msg.header.stamp, "/controller_status")
+        if stamp is not None:
+            self.status_stamp = max(self.status_stamp, stamp)
         self.status_state = msg.state
 
     def on_trial_status(self, msg: TrialStatus) -> None:
         self.trial_phase = msg.phase
+        stamp = self.stamp_of(msg.header.stamp, "/trial_status")
+        if stamp is not None:
+            if stamp > self.trial_stamp:
+                # the rate it ticks at (its rules.status_rate may differ from the config's)
+                step = stamp - self.trial_stamp
+                self.status_period = min(1.0, max(self.config_status_period, step))
+                self.trial_stamp = stamp
+            self.supervisor_late = False
+
+    def stamp_of(self, stamp: Any, topic: str) -> float | None:
+        """A message's stamp in s, or None (and a clock conflict) when it is ahead of the twin's time."""
+        t = msgconv.from_time(stamp)
+        if t <= self.twin.time + FUTURE_STAMP:
+            return t
+        self.conflict_clock(f"{topic} stamped {t:.3f} s while the twin's clock is at {self.twin.time:.3f} s")
+        return None
+
+    def check_clock(self) -> None:
+        """This node is the only /clock of a twin trial: a second publisher makes the trial's time ambiguous."""
+        if self.node.count_publishers(topics.CLOCK) > 1:
+            self.conflict_clock("")
+
+    def conflict_clock(self, evidence: str) -> None:
+        """Hold every joint and report ERROR second_clock once (the supervisor ends the trial on it)."""
+        if self.clock_conflict:
+            return
+        infos = self.node.get_publishers_info_by_topic(topics.CLOCK)
+        who = ", ".join(qualified(i.node_name, i.node_namespace) for i in infos)
+        self.clock_conflict = f"{len(infos)} publishers of {topics.CLOCK} ({who}): the trial clock is ambiguous"
+        if evidence:
+            self.clock_conflict = f"a second {topics.CLOCK}: {evidence} (publishers: {who})"
+        self.node.get_logger().error(self.clock_conflict)
+        self.hold(self.guard.hold_all())
+        self.publish_diagnostics()
 
     def on_set_torque(self, req: Any, res: Any) -> Any:
         try:
@@ -237,6 +283,7 @@ class MockHardware:
         The trial conditions (plate, load) follow when the trial's engine asks (/twin/apply_conditions).
         """
         self.started = True
+        self.clock_conflict = ""
         self.twin.reset()
         shape = self.twin.settle()
         self.twin.read()  # the settling is before the trial: not published
@@ -276,6 +323,7 @@ class MockHardware:
         if time.monotonic() >= self.next_graph_check:
             self.next_graph_check = time.monotonic() + GRAPH_PERIOD
             self.check_commanders()
+            self.check_clock()
         if self.twin.time >= self.next_diagnostics:
             self.next_diagnostics = self.twin.time + 1.0
             self.publish_diagnostics()
@@ -295,6 +343,8 @@ class MockHardware:
         values["command_timeouts"] = str(self.guard.timeouts)
         values["refused_commands"] = str(self.guard.refused)
         guard = (verdict.fault, verdict.message, verdict.error) if verdict.fault else None
+        if self.clock_conflict:
+            guard = (FAULT_CLOCK, self.clock_conflict, True)
         self.pub_diag.publish(twin_diagnostics(twin, self.config, values, warn, guard))
 
     def controller_present(self) -> bool:
@@ -311,6 +361,16 @@ class MockHardware:
             executor.spin_once(timeout_sec=0.02)
         self.publish_due()
 
+    def supervisor_caught_up(self) -> bool:
+        """The supervisor's end rules have run at their last due tick (every 1/status_rate of twin time).
+
+        Without this wait the twin would run on while a starved supervisor had not yet judged the
+        trial, and a ROS trial would end later than the same trial in process (docs/interfaces.md).
+        """
+        if self.supervisor_late or self.trial_phase != TrialStatus.PHASE_RUNNING:
+            return True
+        return self.trial_stamp >= self.twin.time - self.status_period - STAMP_SLACK
+
     def controller_caught_up(self) -> bool:
         """The commanders have had this period: the controller's status always, and a command from
         whoever commands now (the running controller, or the supervisor's climb of S2.2)."""
@@ -322,6 +382,9 @@ class MockHardware:
         )
         return not commanding or self.command_stamp >= t
 
+    def all_caught_up(self) -> bool:
+        return self.controller_caught_up() and self.supervisor_caught_up()
+
     def run(self, executor: Executor, duration: float) -> None:
         self.wait_for_start(executor)
         end = self.twin.time + duration if duration > 0 else math.inf
@@ -332,13 +395,17 @@ class MockHardware:
                 deadline = time.monotonic() + timeout
                 # At the start, only wait for a controller to be there: its timer runs on /clock and
                 # cannot tick before the clock first moves past one period.
-                ready = self.controller_present if first else self.controller_caught_up
+                ready = self.controller_present if first else self.all_caught_up
                 heartbeat = time.monotonic() + CLOCK_HEARTBEAT
                 while not ready():
                     now = time.monotonic()
                     left = deadline - now
                     if left <= 0:
                         self.lockstep_timeouts += 1
+                        if not first and self.controller_caught_up():
+                            # the supervisor went quiet (it died, or it is starved): go on without it
+                            # until its next status, rather than wait a timeout every period
+                            self.supervisor_late = True
                         break
                     if now >= heartbeat:
                         # a late subscriber, or a jump of time by /twin/settle, still gets the clock

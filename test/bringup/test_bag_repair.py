@@ -331,3 +331,37 @@ def test_repair_out_writes_a_new_bag_and_touches_nothing_of_the_old(trial_bag: P
         assert sum(1 for _ in reader.messages()) == sum(expected.values())
     with pytest.raises(RepairError, match="not an empty directory"):
         repair(copy, tmp_path / "fixed")
+
+
+CHUNK_CRC_AT = 1 + 8 + 8 + 8 + 8  # opcode, record length, start time, end time, uncompressed size
+
+
+def test_a_chunk_whose_crc_was_zeroed_is_not_trusted_in_a_file_that_crcs_its_chunks(tmp_path: Path) -> None:
+    """Zeroed CRC plus a changed byte: a writer that CRCs one chunk CRCs all, so the chunk is damage."""
+    bag = synthetic_bag(tmp_path / "bag", "")  # raw chunks: the changed byte decodes as it stands
+    mcap = next(bag.glob("*.mcap"))
+    layout = layout_of(mcap)
+    start, end, victim = layout.chunks[3]
+    data = bytearray(layout.mcap)
+    data[start + CHUNK_CRC_AT : start + CHUNK_CRC_AT + 4] = bytes(4)
+    data[end - 10] ^= 0x01  # inside the chunk's last message
+    mcap.write_bytes(bytes(data))
+    report = repair(bag)
+    got = messages_of(report.output or mcap)
+    assert got == layout.all_messages - victim
+    assert not report.was_complete
+
+
+def test_a_file_written_without_crcs_is_repaired_whole(tmp_path: Path) -> None:
+    """A writer that CRCs nothing (an mcap option) is not damage: every chunk reads, truncated or not."""
+    bag = synthetic_bag(tmp_path / "bag", "zstd")
+    mcap = next(bag.glob("*.mcap"))
+    layout = layout_of(mcap)
+    data = bytearray(layout.mcap)
+    for start, _, _ in layout.chunks:
+        data[start + CHUNK_CRC_AT : start + CHUNK_CRC_AT + 4] = bytes(4)
+    last_start, last_end, last = layout.chunks[-1]
+    mcap.write_bytes(bytes(data[: last_start + (last_end - last_start) // 2]))  # killed in the last chunk
+    report = repair(bag)
+    got = messages_of(report.output or mcap)
+    assert got == layout.all_messages - last

@@ -105,7 +105,8 @@ CASES = {
         "foreign publisher of /motor_commands: node /intruder",
         "foreign_commander",
     ),
-    "second_clock": (second_clock, "2 publishers of /clock", "second_clock"),
+    # the supervisor's graph check, or the twin's own (it holds the joints on the same finding)
+    "second_clock": (second_clock, ("2 publishers of /clock", "mock_hardware: 2 publishers of /clock"), "second_clock"),
 }
 
 
@@ -138,7 +139,7 @@ def test_a_fault_or_an_intruder_ends_the_trial_named(tmp_path: Path, intruder: I
     assert proc.returncode == 1, out  # an aborted trial
     trial = tmp_path / "p_i_s0000"
     result = json.loads((trial / "result.json").read_text())
-    assert result["outcome"] == "aborted" and result["reason"].startswith(reason), result
+    assert result["outcome"] == "aborted" and result["reason"].startswith(reason), result  # str or tuple
     assert result["fault"] == fault
     # well before the 180 s limit: the fault ended it, and the bag closed complete with the reason in it
     assert result["duration"] < 60

@@ -226,8 +226,10 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     return bytes(out)
 
 
-def _chunk(buf: bytes, pos: int, size: int) -> tuple[ChunkSpan, list[SchemaRec], list[ChannelRec]]:
-    """Validate the candidate chunk at pos: framing, compression, CRC (when present), every inner record."""
+def _chunk(
+    buf: bytes, pos: int, size: int, require_crc: bool = False
+) -> tuple[ChunkSpan, list[SchemaRec], list[ChannelRec]]:
+    """Validate the candidate chunk at pos: framing, compression, CRC (when present, or required), every record."""
     if pos + 9 + CHUNK_FIXED > size or buf[pos] != CHUNK:
         raise _BadError("no room for a chunk")
     (length,) = struct.unpack_from("<Q", buf, pos + 1)
@@ -248,6 +250,8 @@ def _chunk(buf: bytes, pos: int, size: int) -> tuple[ChunkSpan, list[SchemaRec],
     raw = _decompress(compression, c.take(stop - c.pos), raw_size)
     if crc != 0 and zlib.crc32(raw) != crc:
         raise _BadError("chunk CRC")
+    if crc == 0 and require_crc:
+        raise _BadError("no chunk CRC in a file whose writer writes them")
     schemas: list[SchemaRec] = []
     channels: list[ChannelRec] = []
     messages: list[MessageRec] = []
@@ -263,23 +267,43 @@ def _chunk(buf: bytes, pos: int, size: int) -> tuple[ChunkSpan, list[SchemaRec],
     return ChunkSpan(pos, stop, crc != 0, tuple(messages)), schemas, channels
 
 
-def _find_chunks(buf: bytes, size: int, out: Scan) -> None:
+def _candidate_chunks(
+    buf: bytes, size: int, require_crc: bool
+) -> list[tuple[ChunkSpan, list[SchemaRec], list[ChannelRec]]]:
     """Every chunk that validates, by trying each chunk opcode byte that is not inside an accepted chunk."""
+    found = []
     opcode = bytes([CHUNK])
     pos = buf.find(opcode, 0)
     while pos != -1:
         try:
-            span, schemas, channels = _chunk(buf, pos, size)
+            chunk = _chunk(buf, pos, size, require_crc)
         except _BadError:
             pos = buf.find(opcode, pos + 1)
             continue
+        found.append(chunk)
+        pos = buf.find(opcode, chunk[0].end)
+    return found
+
+
+def _find_chunks(buf: bytes, size: int, out: Scan) -> None:
+    """Every chunk that validates; in a file that CRCs its chunks, a chunk without a CRC is damaged.
+
+    A writer CRCs all of its chunks or none (the CRC is a writer option, not a per-chunk choice), so
+    when some chunk's CRC holds, another's zero CRC is damage that zeroed it, and its content, which
+    nothing then checks, is not trusted (seen in CI: a zeroed CRC field plus a flipped byte of a raw
+    literal in the zstd frame gave a message that had never been recorded).
+    """
+    found = _candidate_chunks(buf, size, require_crc=False)
+    checked = [c[0].crc_checked for c in found]
+    if any(checked) and not all(checked):
+        found = _candidate_chunks(buf, size, require_crc=True)
+    for span, schemas, channels in found:
         out.chunks.append(span)
         target, ctarget = (out.schemas, out.channels) if span.crc_checked else (out.weak_schemas, out.weak_channels)
         for s in schemas:
             target.setdefault(s.id, s)
         for ch in channels:
             ctarget.setdefault(ch.id, ch)
-        pos = buf.find(opcode, span.end)
 
 
 def _footer(buf: bytes, size: int) -> tuple[int, int, int] | None:

@@ -179,3 +179,21 @@ def test_robot_state_packs_like_rclpy(readings: dict[str, list[Any]]) -> None:
             msgconv.tf_to_msg(rec.stamp, rec.transforms),
             "tf2_msgs/msg/TFMessage",
         )
+
+
+def test_force_markers_pack_like_rclpy(readings: dict[str, list[Any]]) -> None:
+    from snake_core.signals import ContactReadings
+
+    config = load_config()
+    frames, radius = config.robot.wheel_names, config.robot.wheels.radius
+    for c in readings["contacts"][::10]:
+        _same(cdrpack.force_markers(c, frames, radius), msgconv.force_markers(c, frames, radius), MARKERS)
+    c = readings["contacts"][0]
+    odd = [np.full(len(frames), np.nan), -np.ones(len(frames)), np.arange(3, dtype=float)]  # unread, pulled, short
+    for force in odd:
+        r = ContactReadings(**{**c.__dict__, "force": force})
+        _same(cdrpack.force_markers(r, frames, radius), msgconv.force_markers(r, frames, radius), MARKERS)
+    _same(cdrpack.force_markers(c, (), radius), msgconv.force_markers(c, (), radius), MARKERS)
+
+
+MARKERS = "visualization_msgs/msg/MarkerArray"

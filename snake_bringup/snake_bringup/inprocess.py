@@ -54,7 +54,7 @@ from snake_hw.mock_hardware_node import twin_diagnostics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import TerrainProfile
 from snake_ros import cdrpack, msgconv, topics
-from snake_ros.robot_state import Out, RobotStateStream, Tf
+from snake_ros.robot_state import ForceMarkers, Out, RobotStateStream, Tf, to_cdr
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
@@ -85,8 +85,10 @@ LATCHED_TOPICS = (topics.TERRAIN, topics.ROBOT_DESCRIPTION, topics.TF_STATIC, to
 DIAGNOSTICS_PERIOD = 1.0  # s of twin time, as mock_hardware_node
 
 
-def _tf_bytes(tf: Tf) -> bytes:
-    return cdrpack.tf_message(tf.stamp, tf.transforms)
+def _record_bytes(record: Tf | ForceMarkers) -> bytes:
+    data = to_cdr(record)
+    assert data is not None  # Tf and ForceMarkers always encode
+    return data
 
 
 def _joint_states_bytes(joints: tuple[str, ...]) -> Callable[[MotorReadings], bytes]:
@@ -319,8 +321,8 @@ class InProcessTrial:
 
     def _write_all(self, out: Out, t: float) -> None:
         for topic, payload in out:
-            if isinstance(payload, Tf):
-                self.rec.pack(topic, _tf_bytes, payload, t)
+            if isinstance(payload, (Tf, ForceMarkers)):
+                self.rec.pack(topic, _record_bytes, payload, t)
             else:
                 self.rec.write(topic, payload, t)
 

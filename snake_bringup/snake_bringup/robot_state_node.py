@@ -18,7 +18,7 @@ from snake_core.config import ConfigError, load_config
 from snake_core.urdf import BASE_LINK, TRACKWAY_FRAME
 from snake_msgs.msg import ContactForces, TerrainProfile, TrialStatus, WheelTracking
 from snake_ros import msgconv, topics
-from snake_ros.robot_state import Out, RobotStateStream, to_msg
+from snake_ros.robot_state import Out, RobotStateStream, to_cdr, to_msg
 
 
 class RobotStateNode(Node):
@@ -58,8 +58,10 @@ class RobotStateNode(Node):
         )
 
     def _publish(self, out: Out) -> None:
-        for topic, msg in out:
-            self.pubs[topic].publish(to_msg(msg))
+        for topic, payload in out:
+            # a record goes out as its CDR bytes (what rclpy would serialise, test_cdrpack): no message built
+            data = to_cdr(payload)
+            self.pubs[topic].publish(to_msg(payload) if data is None else data)
 
     def _on_joints(self, msg: JointState) -> None:
         stamp = msgconv.from_time(msg.header.stamp)

@@ -57,25 +57,46 @@ def fit_base_and_arms(
     """
     th = np.asarray(theta, dtype=float)
     phi = np.concatenate([[0.0], -np.cumsum(th)])  # pitches of links 0..10 with phi_0 = 0
-    normal = np.column_stack([-np.sin(phi[:10]), np.cos(phi[:10])])  # wheel k+1 on link k
+    nx, nz = -np.sin(phi[:10]), np.cos(phi[:10])  # the normal of link k, along which wheel k+1 hangs
     seen = _seen(x, z)
     model = tracked_chain_points(th, lengths)
     ok = _usable(seen, model)
-    drops = np.zeros(10) if initial is None else np.clip(np.asarray(initial, dtype=float), 0.0, travel)
-    shift = np.zeros((11, 2))
+    # The rigid fit of _rigid_fit written out on floats (eleven points: numpy's per-call cost would be
+    # most of the work); the tracked side is the same in every fit.
+    mx, mz = model[:, 0].tolist(), model[:, 1].tolist()
+    sx, sz = seen[:, 0].tolist(), seen[:, 1].tolist()
+    nxs, nzs = nx.tolist(), nz.tolist()
+    used = [k for k in range(len(mx)) if ok[k]]
+    inv = 1.0 / len(used)
+    cbx, cbz = sum(sx[k] for k in used) * inv, sum(sz[k] for k in used) * inv
+    dbx, dbz = [sx[k] - cbx for k in used], [sz[k] - cbz for k in used]
+    start = [0.0] * 10 if initial is None else np.clip(np.asarray(initial, dtype=float), 0.0, travel).tolist()
+    drops: list[float] = [float(v) for v in start]
+    bx = bz = b_phi = 0.0
     for _ in range(max(iterations, 1)):
-        shift[:10] = -drops[:, None] * normal
-        bx, bz, b_phi = _rigid_fit(model + shift, seen, ok)
+        ax = [mx[k] - drops[k] * nxs[k] for k in range(10)] + mx[10:]
+        az = [mz[k] - drops[k] * nzs[k] for k in range(10)] + mz[10:]
+        cax, caz = sum(ax[k] for k in used) * inv, sum(az[k] for k in used) * inv
+        cross = dot = 0.0
+        for k, ex, ez in zip(used, dbx, dbz, strict=True):
+            px, pz = ax[k] - cax, az[k] - caz
+            cross += px * ez - pz * ex
+            dot += px * ex + pz * ez
+        b_phi = math.atan2(cross, dot)
         c, s = math.cos(b_phi), math.sin(b_phi)
-        rot = np.array([[c, s], [-s, c]])
-        joints = model[:10] @ rot + (bx, bz)
-        offset = np.sum((seen[:10] - joints) * (normal @ rot), axis=1)
-        new = np.clip(np.nan_to_num(-offset, nan=0.0), 0.0, travel)
-        settled = bool(np.all(np.abs(new - drops) <= DROP_SETTLED))
+        bx, bz = cbx - (c * cax - s * caz), cbz - (s * cax + c * caz)
+        new = []
+        for k in range(10):
+            # the tracked point's offset from its joint along the link's normal, both turned by the fit
+            off = (sx[k] - (mx[k] * c - mz[k] * s + bx)) * (nxs[k] * c - nzs[k] * s)
+            off += (sz[k] - (mx[k] * s + mz[k] * c + bz)) * (nxs[k] * s + nzs[k] * c)
+            d = 0.0 if math.isnan(off) else -off  # an untracked wheel (NaN) hangs at rest
+            new.append(min(max(d, 0.0), travel))
+        settled = all(abs(a - b) <= DROP_SETTLED for a, b in zip(new, drops, strict=True))
         drops = new
         if settled:  # the fit just made was with these drops: one more would repeat it
             break
-    return bx, bz, b_phi, drops
+    return bx, bz, b_phi, np.array(drops)
 
 
 def fit_base(

@@ -68,29 +68,28 @@ def flips_over(com_x: float, support_x: ArrayLike) -> bool:
     return bool(com_x < float(xs.min()) or com_x > float(xs.max()))
 
 
-def _rectangle(a: FloatArray, b: FloatArray, half_height: float) -> FloatArray:
-    """Corners of the rectangle with centre line a-b and the given half height."""
+def _rectangles(points: FloatArray, half_height: float) -> FloatArray:
+    """Corners (n, 4, 2), in order, of the rectangles with centre lines P_k-P_{k+1} and the half height."""
+    a, b = points[:-1], points[1:]
     d = b - a
-    n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12) * half_height
-    return np.array([a + n, b + n, b - n, a - n])
+    length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+    n = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None] * half_height
+    return np.stack([a + n, b + n, b - n, a - n], axis=1)
 
 
-def _separated(p: FloatArray, q: FloatArray) -> bool:
-    """Separating axis test of two convex polygons (corners in order)."""
-    for poly in (p, q):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for e in edges:
-            axis = np.array([-e[1], e[0]])
-            a, b = p @ axis, q @ axis
-            if a.max() < b.min() or b.max() < a.min():
-                return True
-    return False
+def _separated_pairs(p: FloatArray, q: FloatArray) -> NDArray[np.bool_]:
+    """Separating axis test of convex polygon pairs p[m], q[m] (m, corners, 2): True where apart.
 
-
-def _segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> float:
-    d = b - a
-    t = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-24), 0.0, 1.0))
-    return float(np.hypot(*(p - (a + t * d))))
+    The candidate axes are the normals of every edge of both polygons; two convex polygons are apart
+    exactly when their projections on one of them do not overlap.
+    """
+    edges = np.concatenate([np.roll(p, -1, axis=1) - p, np.roll(q, -1, axis=1) - q], axis=1)
+    axes = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)  # (m, axes, 2)
+    pa = np.einsum("mad,mcd->mac", axes, p)  # (m, axes, corners)
+    qa = np.einsum("mad,mcd->mac", axes, q)
+    apart = (pa.max(axis=2) < qa.min(axis=2)) | (qa.max(axis=2) < pa.min(axis=2))
+    out: NDArray[np.bool_] = apart.any(axis=1)
+    return out
 
 
 def self_collisions(points: FloatArray, height: float, wheel_radius: float) -> list[tuple[str, str]]:
@@ -98,21 +97,22 @@ def self_collisions(points: FloatArray, height: float, wheel_radius: float) -> l
 
     Adjacent links meet at their joint, where the joint limits keep them apart, so only links i and j
     with |i - j| >= 2 are tested. Wheel pairs sit outside the links' sides, so a wheel can hit another
-    wheel (discs of the wheel radius at two different joints) but not a link body.
+    wheel (discs of the wheel radius at two different joints) but not a link body. All pairs are tested
+    at once (the rules run this at the status rate).
     """
     n_links = points.shape[0] - 1
-    rects = [_rectangle(points[k], points[k + 1], height / 2.0) for k in range(n_links)]
+    rects = _rectangles(np.asarray(points[: n_links + 1], dtype=float), height / 2.0)
+    i, j = np.triu_indices(n_links, k=2)
     hits: list[tuple[str, str]] = []
-    for i in range(n_links):
-        for j in range(i + 2, n_links):
-            if not _separated(rects[i], rects[j]):
-                hits.append((f"link_{i}", f"link_{j}"))
-    wheels = points[:n_links]  # wheels 1..10 at P_0..P_9 and the tail pair at P_10
+    if i.size:
+        touching = ~_separated_pairs(rects[i], rects[j])
+        hits += [(f"link_{a}", f"link_{b}") for a, b in zip(i[touching], j[touching], strict=True)]
+    wheels = np.asarray(points[:n_links], dtype=float)  # wheels 1..10 at P_0..P_9 and the tail pair at P_10
     names = [f"wheel_{k + 1}" for k in range(n_links - 1)] + ["tail_wheel"]
-    for i in range(len(wheels)):
-        for j in range(i + 1, len(wheels)):
-            if float(np.hypot(*(wheels[i] - wheels[j]))) < 2.0 * wheel_radius:
-                hits.append((names[i], names[j]))
+    wi, wj = np.triu_indices(len(wheels), k=1)
+    gap = wheels[wi] - wheels[wj]
+    close = np.hypot(gap[:, 0], gap[:, 1]) < 2.0 * wheel_radius
+    hits += [(names[a], names[b]) for a, b in zip(wi[close], wj[close], strict=True)]
     return hits
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -249,9 +250,21 @@ def quat_mul(
 
 
 def quat_axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[float, float, float, float]:
-    n = math.sqrt(sum(a * a for a in axis)) or 1.0
+    n = _norm(axis)
     s = math.sin(angle / 2) / n
     return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2))
+
+
+# A joint's rest rotation and axis length are constants of the URDF: computed once per value, not
+# per joint state (the robot state turns every joint 31 times a second)
+@functools.lru_cache(maxsize=256)
+def _rest_rotation(rpy: tuple[float, float, float]) -> tuple[float, float, float, float]:
+    return quat_from_rpy(*rpy)
+
+
+@functools.lru_cache(maxsize=256)
+def _norm(axis: tuple[float, float, float]) -> float:
+    return math.sqrt(sum(a * a for a in axis)) or 1.0
 
 
 @dataclass(frozen=True)
@@ -278,7 +291,7 @@ class JointTree:
 
     @staticmethod
     def transform(joint: UrdfJoint, position: float = 0.0) -> Transform:
-        q = quat_from_rpy(*joint.rpy)
+        q = _rest_rotation(joint.rpy)
         xyz = joint.xyz
         if joint.kind in ("revolute", "continuous"):
             q = quat_mul(q, quat_axis_angle(joint.axis, position))

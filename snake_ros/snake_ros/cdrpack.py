@@ -11,6 +11,7 @@ test/test_cdrpack.py checks both deserialise to the same message, for every type
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -18,11 +19,14 @@ from typing import Any
 import numpy as np
 
 from snake_core.signals import ContactReadings, ImuReading, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
+from snake_ros.msgconv import FORCE_SCALE, MARKER_NS_FORCE
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian, no options
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _F64 = struct.Struct("<d")
+_I32 = struct.Struct("<i")
+_F32X4 = struct.Struct("<4f")
 _ZEROS = bytes(8)
 
 
@@ -49,10 +53,20 @@ class Writer:
         self.parts.append(data)
         self.pos += len(data)
 
+    # The alignment is written out in the hot fields (a method call each would be a third of the cost).
     def u32(self, v: int) -> None:
-        self.align(4)
+        pad = -self.pos % 4
+        if pad:
+            self.parts.append(_ZEROS[:pad])
         self.parts.append(_U32.pack(v))
-        self.pos += 4
+        self.pos += pad + 4
+
+    def i32(self, v: int) -> None:
+        pad = -self.pos % 4
+        if pad:
+            self.parts.append(_ZEROS[:pad])
+        self.parts.append(_I32.pack(v))
+        self.pos += pad + 4
 
     def u8(self, v: int) -> None:
         self.parts.append(bytes((v,)))
@@ -72,16 +86,21 @@ class Writer:
 
     def string(self, text: str) -> None:
         data = text.encode("utf-8")
-        self.u32(len(data) + 1)
+        pad = -self.pos % 4
+        if pad:
+            self.parts.append(_ZEROS[:pad])
+        self.parts.append(_U32.pack(len(data) + 1))
         self.parts.append(data + b"\x00")
-        self.pos += len(data) + 1
+        self.pos += pad + 5 + len(data)
 
     def stamp(self, seconds: float) -> None:
         """builtin_interfaces/Time as msgconv.to_time rounds it (int32 sec, uint32 nanosec)."""
         ns = round(seconds * 1e9)
-        self.align(4)
+        pad = -self.pos % 4
+        if pad:
+            self.parts.append(_ZEROS[:pad])
         self.parts.append(_STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000))
-        self.pos += 8
+        self.pos += pad + 8
 
     def f64s(self, values: Any) -> None:
         a = np.asarray(values, dtype="<f8")
@@ -293,3 +312,50 @@ def joint_states(r: MotorReadings, joints: Sequence[str]) -> bytes:
     w.f64s(np.asarray(r.velocity, dtype=float)[rows])
     w.f64s(np.asarray(r.effort, dtype=float)[rows])
     return w.getvalue()
+
+
+_ARROW, _ADD = 0, 0  # Marker.ARROW, Marker.ADD
+_RED, _CLEAR = (0.9, 0.1, 0.1, 1.0), (0.5, 0.5, 0.5, 0.0)  # as msgconv.force_markers colours them
+
+
+def force_markers(c: ContactReadings, wheel_frames: Sequence[str], radius: float) -> bytes:
+    """visualization_msgs/msg/MarkerArray of msgconv.force_markers(c, wheel_frames, radius)."""
+    w = Writer()
+    w.u32(len(wheel_frames))
+    forces = np.asarray(c.force, dtype=float)
+    for k, frame in enumerate(wheel_frames):
+        f = float(forces[k]) if k < forces.size else 0.0
+        length = FORCE_SCALE * max(f, 0.0) if math.isfinite(f) else 0.0
+        w.stamp(c.stamp)
+        _CONSTANT.frame_and_names(w, frame, None)
+        _CONSTANT.frame_and_names(w, MARKER_NS_FORCE, None)
+        w.i32(k)
+        w.i32(_ARROW)
+        w.i32(_ADD)
+        w.align(8)
+        w.raw(_POSE_SCALE)  # pose at the frame's origin, unrotated; scale (0.004, 0.008, 0.008)
+        w.raw(_F32X4.pack(*(_RED if f > 0 else _CLEAR)))
+        w.i32(0)
+        w.u32(0)  # lifetime
+        w.u8(0)  # frame_locked
+        w.u32(2)  # the arrow from below the contact point up to it
+        w.align(8)
+        w.raw(_F64X6.pack(0.0, 0.0, -radius - length, 0.0, 0.0, -radius))
+        w.u32(0)  # colors
+        w.string("")  # texture_resource
+        w.i32(0)
+        w.u32(0)
+        w.string("")  # texture: header
+        w.string("")  # format
+        w.u32(0)  # data
+        w.u32(0)  # uv_coordinates
+        w.string(f"{f:.3f} N")
+        w.string("")  # mesh_resource
+        w.string("")  # mesh_file.filename
+        w.u32(0)  # mesh_file.data
+        w.u8(0)  # mesh_use_embedded_materials
+    return w.getvalue()
+
+
+_F64X6 = struct.Struct("<6d")
+_POSE_SCALE = struct.pack("<10d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.004, 0.008, 0.008)

@@ -23,7 +23,7 @@ from snake_core.urdf import (
     base_transform,
     robot_urdf,
 )
-from snake_ros import msgconv, topics
+from snake_ros import cdrpack, msgconv, topics
 
 
 @dataclass(frozen=True)
@@ -34,14 +34,37 @@ class Tf:
     transforms: list[Transform]
 
 
-# (topic, payload) in the order they are to be published: a Tf record for /tf and /tf_static (the
-# in-process runner encodes those straight to CDR), a message for the rest
+@dataclass(frozen=True)
+class ForceMarkers:
+    """One visualization_msgs/MarkerArray of wheel forces (msgconv.force_markers or cdrpack.force_markers)."""
+
+    readings: ContactReadings
+    frames: tuple[str, ...]
+    radius: float
+
+
+# (topic, payload) in the order they are to be published: a Tf or ForceMarkers record for /tf,
+# /tf_static and the force markers (the in-process runner encodes those straight to CDR, see
+# to_cdr), a message for the rest
 Out = list[tuple[str, Any]]
 
 
 def to_msg(payload: Any) -> Any:
-    """The ROS message of a payload (a Tf record becomes its TFMessage)."""
-    return msgconv.tf_to_msg(payload.stamp, payload.transforms) if isinstance(payload, Tf) else payload
+    """The ROS message of a payload (a record becomes its message)."""
+    if isinstance(payload, Tf):
+        return msgconv.tf_to_msg(payload.stamp, payload.transforms)
+    if isinstance(payload, ForceMarkers):
+        return msgconv.force_markers(payload.readings, payload.frames, payload.radius)
+    return payload
+
+
+def to_cdr(payload: Any) -> bytes | None:
+    """The CDR bytes of a record, without building its message (None: a message, to serialise)."""
+    if isinstance(payload, Tf):
+        return cdrpack.tf_message(payload.stamp, payload.transforms)
+    if isinstance(payload, ForceMarkers):
+        return cdrpack.force_markers(payload.readings, payload.frames, payload.radius)
+    return None
 
 
 class RobotStateStream:
@@ -107,7 +130,7 @@ class RobotStateStream:
             return []
         # on a grid of the marker period, so a 23 Hz board gives 20 Hz of markers, not every other sample
         self.next_marker = max(self.next_marker + self.marker_period, readings.stamp)
-        return [(topics.MARKERS, msgconv.force_markers(readings, self.wheel_frames, self.radius))]
+        return [(topics.MARKERS, ForceMarkers(readings, tuple(self.wheel_frames), self.radius))]
 
     def status(self, msg: Any) -> Out:
         """A /trial_status message as the phase text above the robot."""

@@ -41,14 +41,13 @@ class Profile:
         if np.any(np.diff(x) <= 0):
             raise ProfileError("the profile's x must be strictly increasing")
         seg = np.hypot(np.diff(x), np.diff(z))
-        pieces_x, pieces_z = [x[:1]], [z[:1]]
-        for i, length in enumerate(seg):
-            k = max(1, int(np.ceil(length / MAX_STEP)))
-            s = np.arange(1, k + 1) / k
-            pieces_x.append(x[i] + s * (x[i + 1] - x[i]))
-            pieces_z.append(z[i] + s * (z[i + 1] - z[i]))
-        self.x = np.concatenate(pieces_x)
-        self.z = np.concatenate(pieces_z)
+        # segment i in k_i equal pieces: its points x_i + (j / k_i)(x_{i+1} - x_i), j = 1..k_i, all at once
+        k = np.maximum(1, np.ceil(seg / MAX_STEP).astype(np.int64))
+        i = np.repeat(np.arange(seg.size), k)
+        j = np.arange(1, i.size + 1) - np.repeat(np.cumsum(k) - k, k)
+        s = j / k[i]
+        self.x = np.concatenate([x[:1], x[i] + s * (x[i + 1] - x[i])])
+        self.z = np.concatenate([z[:1], z[i] + s * (z[i + 1] - z[i])])
         self._tree = cKDTree(np.stack([self.x, self.z], axis=1))
 
     def closest(self, px: FloatArray, pz: FloatArray) -> Closest:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
@@ -26,8 +27,16 @@ class Registered:
     description: str
 
 
+_FOUND: dict[tuple[str, ...], dict[str, EntryPoint]] = {}
+
+
 def _entry_points() -> dict[str, EntryPoint]:
-    return {ep.name: ep for ep in entry_points(group=GROUP)}
+    """The group's entry points, scanned once per import path (a scan reads every distribution: 50 ms)."""
+    key = tuple(sys.path)
+    found = _FOUND.get(key)
+    if found is None:
+        found = _FOUND[key] = {ep.name: ep for ep in entry_points(group=GROUP)}
+    return dict(found)
 
 
 def names() -> list[str]:

@@ -85,7 +85,10 @@ def _with_unit(value: Any, unit: str) -> Any:
 
 def config_yaml(config: SnakeConfig) -> str:
     """The resolved config (every section, SI units) as YAML that the config loader reads back to the same values."""
-    return str(yaml.safe_dump(_tagged(config), sort_keys=True, default_flow_style=None, width=120))
+    # libyaml's emitter when there is one: the same text as PyYAML's (the digest is of this text;
+    # test_an_provenance checks both give it), at a fifth of the cost
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return str(yaml.dump(_tagged(config), Dumper=dumper, sort_keys=True, default_flow_style=None, width=120))
 
 
 def sha256(text: str) -> str:

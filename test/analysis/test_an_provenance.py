@@ -120,3 +120,20 @@ def test_an_prov_twin_trial_recorded_with_an_overlay_is_analysed_with_its_k_tau(
     assert a.metrics.controller == "P+BC(A)" and a.metrics.git_describe == meta[GIT_DESCRIBE]
     peak = float(np.nanmax(np.abs(a.frames.current[:, :9])))
     assert peak > 0 and a.metrics.max_torque == pytest.approx(2.5 * peak)
+
+
+def test_an_prov_libyaml_and_pyyaml_write_the_same_config_text(overlay_config: object) -> None:
+    """The digest is of config_yaml's text: the C emitter it uses must write what PyYAML's would."""
+    import yaml
+
+    from snake_bringup.recording.qos import SAFE_DUMPER, dump_profiles
+    from snake_bringup.recording.qos import QosProfile as Qos
+    from snake_core.provenance import _tagged, config_yaml
+
+    for config in (load_config(), overlay_config):
+        text = config_yaml(config)  # type: ignore[arg-type]
+        assert text == yaml.safe_dump(_tagged(config), sort_keys=True, default_flow_style=None, width=120)  # type: ignore[arg-type]
+    profiles = [Qos(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")]
+    plain = yaml.safe_dump([p.to_dict() for p in profiles], default_flow_style=False, sort_keys=False).strip()
+    assert dump_profiles(profiles) == plain
+    assert SAFE_DUMPER is getattr(yaml, "CSafeDumper", yaml.SafeDumper)

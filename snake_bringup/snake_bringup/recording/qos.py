@@ -85,11 +85,17 @@ class QosProfile:
         )
 
 
+# libyaml's emitter writes the same text as PyYAML's (test_provenance) at a fifth of the cost; a bag
+# dumps the profiles of every topic when it opens
+SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def dump_profiles(profiles: Sequence[QosProfile]) -> str:
     """The YAML string of the `offered_qos_profiles` channel metadata ('' when none are known)."""
     if not profiles:
         return ""
-    return str(yaml.safe_dump([p.to_dict() for p in profiles], default_flow_style=False, sort_keys=False)).strip()
+    data = [p.to_dict() for p in profiles]
+    return str(yaml.dump(data, Dumper=SAFE_DUMPER, default_flow_style=False, sort_keys=False)).strip()
 
 
 def load_profiles(text: str | Sequence[Mapping[str, Any]] | None) -> list[QosProfile]:

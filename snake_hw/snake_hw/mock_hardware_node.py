@@ -249,7 +249,11 @@ class MockHardware:
         who = ", ".join(qualified(i.node_name, i.node_namespace) for i in infos)
         self.clock_conflict = f"{len(infos)} publishers of {topics.CLOCK} ({who}): the trial clock is ambiguous"
         if evidence:
-            self.clock_conflict = f"a second {topics.CLOCK}: {evidence} (publishers: {who})"
+            # the stamp's node reads another clock: a second publisher, or itself without use_sim_time
+            self.clock_conflict = (
+                f"a second {topics.CLOCK}: {evidence}; its node reads another clock "
+                f"(publishers: {who}; or the node runs without use_sim_time:=true)"
+            )
         self.node.get_logger().error(self.clock_conflict)
         self.hold(self.guard.hold_all())
         self.publish_diagnostics()

@@ -199,6 +199,11 @@ class MockHardware:
     def on_command(self, msg: MotorCommand) -> None:
         if self.node.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
             self.check_commanders()
+        stamp = self.stamp_of(msg.header.stamp, "/motor_commands")
+        if self.clock_conflict:
+            # which commander reads which clock is not known: none moves a joint until the next settle
+            self.guard.refused += 1
+            return
         try:
             cmd = msgconv.command_from_msg(msg)
             if self.guard.accept(cmd, self.twin.time):
@@ -207,7 +212,6 @@ class MockHardware:
             # Like the bus node: refuse the whole command, keep the last goals, say what was wrong.
             self.bad_commands += 1
             self.node.get_logger().error(f"rejected /motor_commands: {exc}")
-        stamp = self.stamp_of(msg.header.stamp, "/motor_commands")
         if msg.name and stamp is not None:  # a waiting controller's empty command is not the commander's period
             self.command_stamp = max(self.command_stamp, stamp)
 

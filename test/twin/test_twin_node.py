@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -158,5 +158,64 @@ def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
     assert twin.initial_shape is not None
     # real time x10: the sim ran no faster than asked
     assert (twin.time - sim0) <= 10.0 * (time.monotonic() - wall0) + 0.5
+    test_node.destroy_node()
+    mock_node.destroy_node()
+
+
+class WallClockController(TinyController):
+    """A controller started without use_sim_time: it stamps with the wall clock, not the twin's /clock."""
+
+    def on_clock(self, msg: Clock) -> None:
+        now = time.time()
+        self.cmd_pub.publish(
+            MotorCommand(
+                header=msgconv.header(now), name=["pitch_1"], mode=[MotorCommand.MODE_POSITION], goal=[self.goal]
+            )
+        )
+        self.status_pub.publish(
+            ControllerStatus(header=msgconv.header(now), controller="tiny", state=ControllerStatus.STATE_RUNNING)
+        )
+
+
+def test_a_commander_on_another_clock_is_held_and_named(ros_context: Any) -> None:
+    """Stamps ahead of the twin's time: ERROR second_clock naming both causes, joints held, no free run."""
+    import dataclasses
+
+    config = load_config()
+    config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, lockstep_timeout=0.05))
+    twin = Twin(config, "i", seed=3)
+    shape = twin.start()
+    twin.read()
+    mock_node = Node("mock_hardware", context=ros_context)
+    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0, commanders=("/tiny_controller",))
+    mock_exec = SingleThreadedExecutor(context=ros_context)
+    mock_exec.add_node(mock_node)
+    test_node = Node("tiny_controller", context=ros_context)
+    ctrl = WallClockController(test_node, float(shape[0] + 0.3))
+    test_exec = SingleThreadedExecutor(context=ros_context)
+    test_exec.add_node(test_node)
+    runner = threading.Thread(target=hw.run, args=(mock_exec, 0.3), daemon=True)
+    runner.start()
+    deadline = time.monotonic() + 60.0
+    while runner.is_alive() and time.monotonic() < deadline:
+        test_exec.spin_once(timeout_sec=0.02)
+    runner.join(timeout=5.0)
+    assert not runner.is_alive()
+    for _ in range(20):
+        test_exec.spin_once(timeout_sec=0.02)
+    assert "stamped" in hw.clock_conflict and "use_sim_time" in hw.clock_conflict, hw.clock_conflict
+    # the foreign stamps did not pass the lockstep: every period waited for an honest one
+    assert hw.lockstep_timeouts >= 25
+    errors = [
+        s
+        for d in ctrl.received[topics.DIAGNOSTICS]
+        for s in d.status
+        if s.name == "mock_hardware: twin" and s.level == DiagnosticStatus.ERROR
+    ]
+    assert errors and {kv.key: kv.value for kv in errors[-1].values}["fault"] == "second_clock"
+    # none of its commands moved a joint: pitch_1 holds the start shape, not the goal 0.3 rad away
+    assert hw.guard.refused >= 25
+    position = ctrl.received[topics.MOTOR_STATES][-1].position[0]
+    assert abs(position - shape[0]) < 0.05
     test_node.destroy_node()
     mock_node.destroy_node()

@@ -6,6 +6,7 @@ import json
 import threading
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -75,8 +76,21 @@ def call(executor: SingleThreadedExecutor, client: Any, request: Any) -> Any:
     return future.result()
 
 
-def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
-    config = load_config()
+@dataclass
+class Rig:
+    """A started twin behind a MockHardware on one node, and a commander on another, each with its executor."""
+
+    twin: Twin
+    shape: Any
+    hw: MockHardware
+    mock_exec: SingleThreadedExecutor
+    mock_node: Node
+    ctrl: TinyController
+    test_exec: SingleThreadedExecutor
+    test_node: Node
+
+
+def rig(ros_context: Any, config: Any, commander: type[TinyController]) -> Rig:
     twin = Twin(config, "i", seed=3)
     shape = twin.start()
     twin.read()
@@ -85,10 +99,18 @@ def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
     mock_exec = SingleThreadedExecutor(context=ros_context)
     mock_exec.add_node(mock_node)
     test_node = Node("tiny_controller", context=ros_context)
-    goal = float(shape[0] + 0.3)
-    ctrl = TinyController(test_node, goal)
+    ctrl = commander(test_node, float(shape[0] + 0.3))
     test_exec = SingleThreadedExecutor(context=ros_context)
     test_exec.add_node(test_node)
+    return Rig(twin, shape, hw, mock_exec, mock_node, ctrl, test_exec, test_node)
+
+
+def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
+    config = load_config()
+    r = rig(ros_context, config, TinyController)
+    twin, hw, mock_exec, mock_node = r.twin, r.hw, r.mock_exec, r.mock_node
+    ctrl, test_exec, test_node = r.ctrl, r.test_exec, r.test_node
+    goal = ctrl.goal
     t_start = twin.time
 
     runner = threading.Thread(target=hw.run, args=(mock_exec, SIM_SECONDS), daemon=True)
@@ -183,17 +205,9 @@ def test_a_commander_on_another_clock_is_held_and_named(ros_context: Any) -> Non
 
     config = load_config()
     config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, lockstep_timeout=0.05))
-    twin = Twin(config, "i", seed=3)
-    shape = twin.start()
-    twin.read()
-    mock_node = Node("mock_hardware", context=ros_context)
-    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0, commanders=("/tiny_controller",))
-    mock_exec = SingleThreadedExecutor(context=ros_context)
-    mock_exec.add_node(mock_node)
-    test_node = Node("tiny_controller", context=ros_context)
-    ctrl = WallClockController(test_node, float(shape[0] + 0.3))
-    test_exec = SingleThreadedExecutor(context=ros_context)
-    test_exec.add_node(test_node)
+    r = rig(ros_context, config, WallClockController)
+    shape, hw, mock_exec, mock_node = r.shape, r.hw, r.mock_exec, r.mock_node
+    ctrl, test_exec, test_node = r.ctrl, r.test_exec, r.test_node
     runner = threading.Thread(target=hw.run, args=(mock_exec, 0.3), daemon=True)
     runner.start()
     deadline = time.monotonic() + 60.0

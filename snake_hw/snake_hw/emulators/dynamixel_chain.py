@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -56,6 +58,8 @@ class EmulatedServo:
     offline_until: float = 0.0
     last_rx: float = field(default_factory=time.monotonic)
     load: float = 0.0  # A, an external load's current draw in position mode
+    late_replies: int = 0  # the next N status packets leave late_by s late (a starved or slow bus)
+    late_by: float = 0.08
 
     def __post_init__(self) -> None:
         self.factory()
@@ -198,7 +202,17 @@ class DynamixelChain(EmulatedDevice):
         packet = bytearray(encode_status(s.id, error | s.error_byte(), params))
         if s.bad_crc:
             packet[-1] ^= 0x5A
+        if s.late_replies > 0:
+            s.late_replies -= 1
+            timer = threading.Timer(s.late_by, self._send_late, (bytes(packet),))
+            timer.daemon = True
+            timer.start()
+            return
         self._send(bytes(packet))
+
+    def _send_late(self, data: bytes) -> None:
+        with self.lock, contextlib.suppress(PtyError):
+            self._send(data)
 
     def _alive(self, s: EmulatedServo, now: float) -> bool:
         return not s.no_reply and now >= s.offline_until

@@ -54,7 +54,7 @@ from snake_hw.mock_hardware_node import twin_diagnostics
 from snake_hw.twin.twin import Twin, TwinReadings
 from snake_msgs.msg import TerrainProfile
 from snake_ros import cdrpack, msgconv, topics
-from snake_ros.robot_state import ForceMarkers, Out, RobotStateStream, Tf, to_cdr
+from snake_ros.robot_state import Out, RobotStateStream, to_cdr
 
 # The QoS every publisher of the trial graph offers (snake_ros.topics.DATA_QOS), as recorded in bags.
 DATA_QOS = QosProfile(history="keep_last", depth=1000, reliability="reliable", durability="transient_local")
@@ -85,9 +85,7 @@ LATCHED_TOPICS = (topics.TERRAIN, topics.ROBOT_DESCRIPTION, topics.TF_STATIC, to
 DIAGNOSTICS_PERIOD = 1.0  # s of twin time, as mock_hardware_node
 
 
-def _record_bytes(record: Tf | ForceMarkers) -> bytes:
-    data = to_cdr(record)
-    assert data is not None  # Tf and ForceMarkers always encode
+def _as_is(data: bytes) -> bytes:
     return data
 
 
@@ -321,10 +319,11 @@ class InProcessTrial:
 
     def _write_all(self, out: Out, t: float) -> None:
         for topic, payload in out:
-            if isinstance(payload, (Tf, ForceMarkers)):
-                self.rec.pack(topic, _record_bytes, payload, t)
-            else:
+            data = to_cdr(payload)  # a record's CDR (snake_ros.cdrpack); None for a message
+            if data is None:
                 self.rec.write(topic, payload, t)
+            else:
+                self.rec.pack(topic, _as_is, data, t)
 
     def sample(self, t: float) -> Sample:
         """What the supervisor's subscriptions would hold now."""

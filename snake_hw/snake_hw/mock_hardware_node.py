@@ -199,7 +199,7 @@ class MockHardware:
     def on_command(self, msg: MotorCommand) -> None:
         if self.node.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
             self.check_commanders()
-        stamp = self.stamp_of(msg.header.stamp, "/motor_commands")
+        stamp = self.stamp_of(msg.header.stamp, topics.MOTOR_COMMANDS)
         if self.clock_conflict:
             # which commander reads which clock is not known: none moves a joint until the next settle
             self.guard.refused += 1
@@ -216,14 +216,14 @@ class MockHardware:
             self.command_stamp = max(self.command_stamp, stamp)
 
     def on_status(self, msg: ControllerStatus) -> None:
-        stamp = self.stamp_of(msg.header.stamp, "/controller_status")
+        stamp = self.stamp_of(msg.header.stamp, topics.CONTROLLER_STATUS)
         if stamp is not None:
             self.status_stamp = max(self.status_stamp, stamp)
         self.status_state = msg.state
 
     def on_trial_status(self, msg: TrialStatus) -> None:
         self.trial_phase = msg.phase
-        stamp = self.stamp_of(msg.header.stamp, "/trial_status")
+        stamp = self.stamp_of(msg.header.stamp, topics.TRIAL_STATUS)
         if stamp is not None:
             if stamp > self.trial_stamp:
                 # the rate it ticks at (its rules.status_rate may differ from the config's)
@@ -251,13 +251,14 @@ class MockHardware:
             return
         infos = self.node.get_publishers_info_by_topic(topics.CLOCK)
         who = ", ".join(qualified(i.node_name, i.node_namespace) for i in infos)
-        self.clock_conflict = f"{len(infos)} publishers of {topics.CLOCK} ({who}): the trial clock is ambiguous"
         if evidence:
             # the stamp's node reads another clock: a second publisher, or itself without use_sim_time
             self.clock_conflict = (
                 f"a second {topics.CLOCK}: {evidence}; its node reads another clock "
                 f"(publishers: {who}; or the node runs without use_sim_time:=true)"
             )
+        else:
+            self.clock_conflict = f"{len(infos)} publishers of {topics.CLOCK} ({who}): the trial clock is ambiguous"
         self.node.get_logger().error(self.clock_conflict)
         self.hold(self.guard.hold_all())
         self.publish_diagnostics()

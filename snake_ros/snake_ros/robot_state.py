@@ -81,7 +81,7 @@ class RobotStateStream:
         self.urdf = robot_urdf(config)
         self.tree = JointTree(self.urdf)
         self.radius = robot.wheels.radius
-        self.wheel_frames = robot.wheel_names
+        self.wheel_frames = tuple(robot.wheel_names)
         self.pitch_names = robot.pitch_names
         self.estimator = BasePoseEstimator(robot.pitch_names, robot.links.length, robot.wheels.arm_travel)
         self.arms = [arm_joint(w) for w in robot.wheel_names]
@@ -130,7 +130,7 @@ class RobotStateStream:
             return []
         # on a grid of the marker period, so a 23 Hz board gives 20 Hz of markers, not every other sample
         self.next_marker = max(self.next_marker + self.marker_period, readings.stamp)
-        return [(topics.MARKERS, ForceMarkers(readings, tuple(self.wheel_frames), self.radius))]
+        return [(topics.MARKERS, ForceMarkers(readings, self.wheel_frames, self.radius))]
 
     def status(self, msg: Any) -> Out:
         """A /trial_status message as the phase text above the robot."""

@@ -440,69 +440,60 @@ class DynamixelBus:
 
     def _ping(self, s: Servo, attempts: int) -> int | None:
         port = self._need_port()
-        failed = False
-        for _ in range(attempts):
+        for attempt in range(attempts):
             self.stats.transactions += 1
             model, result, _error = self.ph.ping(port, s.id)
             if result == COMM_SUCCESS:
-                self._clean_after(failed)
+                self._clean_after(attempt > 0)
                 return int(model)
-            failed = self._failed_attempt()
-        self._clean_after(failed)
+            self.stats.comm_errors += 1
+        self._clean_after(attempts > 0)
         return None
 
-    def _failed_attempt(self) -> bool:
-        """An attempt got no usable answer in time. Its late reply may still come: a retry of the same
-        request may take it (it answers that request), but the next, different request must not."""
-        self.stats.comm_errors += 1
-        return True
-
-    def _clean_after(self, failed: bool) -> None:
-        """A start-up request is done after failed attempts: drop their replies still on the way.
+    def _clean_after(self, retried: bool) -> None:
+        """A start-up request is done after failed attempts (``retried``): drop their replies still on the way.
 
         Only while the bus comes up (one request after another to the same servo, no cycle deadline):
         once cycles run, the cycle's own reads carry on past a miss, and a drain there cost the
         bus-node tests their timing under load.
         """
         port = self._need_port()
-        if failed and port.slack_ms > 0.0:
+        if retried and port.slack_ms > 0.0:
             port.drain()
 
     def _read(self, s: Servo, address: int, size: int, signed_value: bool = False, attempts: int = 3) -> int:
         port = self._need_port()
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[size]
         result, error = COMM_SUCCESS, 0
-        failed = False
-        for _ in range(attempts):
+        for attempt in range(attempts):
             self.stats.transactions += 1
             try:
                 value, result, error = fn(port, s.id, address)
             except (IndexError, ValueError):  # a garbled or misplaced reply the SDK could not unpack
-                failed = self._failed_attempt()
+                self.stats.comm_errors += 1
                 continue
             if result == COMM_SUCCESS and not error & 0x7F:
-                self._clean_after(failed)
+                self._clean_after(attempt > 0)
                 value = int(value)
                 if signed_value and value >= 1 << (8 * size - 1):
                     value -= 1 << (8 * size)
                 return value
-            failed = self._failed_attempt()
-        self._clean_after(failed)
+            self.stats.comm_errors += 1
+        self._clean_after(attempts > 0)
         raise BusError(f"{s.label()} did not answer a read of addr {address}: {self._why(result, error)}")
 
     def _write(self, s: Servo, address: int, size: int, value: int, attempts: int = 3) -> None:
         port = self._need_port()
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[size]
         raw = value & ((1 << (8 * size)) - 1)
-        failed = False
-        for _ in range(attempts):
+        for attempt in range(attempts):
             self.stats.transactions += 1
             result, error = fn(port, s.id, address, raw)
             if result == COMM_SUCCESS and not error & 0x7F:
-                self._clean_after(failed)
+                self._clean_after(attempt > 0)
                 return
-            failed = self._failed_attempt()
-        self._clean_after(failed)
+            self.stats.comm_errors += 1
+        self._clean_after(attempts > 0)
         raise BusError(f"{s.label()} refused a write of {value} to addr {address}: {self._why(result, error)}")
 
     def _why(self, result: int, error: int) -> str:

@@ -41,6 +41,11 @@ LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 COMPONENT = topics.BUS_NODE
 GRAPH_PERIOD = 0.2  # s between checks of who publishes /motor_commands
 CONFIGURE_TIMEOUT = 15.0  # s: pinging and configuring 20 servos, with retries
+# Last words of a node that exits on a fatal fault: how long it looks for listeners when the graph shows
+# none, how long it waits for those the graph shows to match, and how long all must stay matched
+LAST_WORDS_ALONE = 3.0  # s
+LAST_WORDS_WAIT = 10.0  # s
+LAST_WORDS_QUIET = 1.0  # s
 
 
 class _Job:
@@ -537,15 +542,33 @@ class BusNode(LifecycleNode):
             return
         self.autostart_pending = self.trigger_activate() != TransitionCallbackReturn.SUCCESS
 
-    def say_last_words(self, executor: Any, wait: float = 3.0) -> None:
-        """Before exiting on a fatal fault: let /diagnostics subscribers match, then tell them (ERROR, fault)."""
-        deadline = time.monotonic() + wait
-        while ok() and time.monotonic() < deadline and self.diag_pub.get_subscription_count() == 0:
+    def say_last_words(self, executor: Any, wait: float = LAST_WORDS_WAIT) -> None:
+        """Before exiting on a fatal fault: tell every /diagnostics subscriber of the graph (ERROR, fault).
+
+        A node that has just started meets the graph one participant at a time, and on a loaded machine
+        the supervisor's subscription can match seconds after the first one: the words go out until every
+        subscriber the graph knows has matched and the graph has stayed so for LAST_WORDS_QUIET s.
+        """
+        start = time.monotonic()
+        settled_since: float | None = None
+        next_say = 0.0
+        while ok() and time.monotonic() < start + wait:
+            now = time.monotonic()
+            matched = self.diag_pub.get_subscription_count()
+            known = self.count_subscribers(topics.DIAGNOSTICS)
+            if known == 0 and now > start + LAST_WORDS_ALONE:
+                break  # nobody listens
+            if matched == 0 or matched < known:
+                settled_since = None
+            elif settled_since is None:
+                settled_since = now
+            elif now - settled_since >= LAST_WORDS_QUIET:
+                break
+            if matched and now >= next_say:
+                self.publish_diagnostics()
+                next_say = now + 0.25
             executor.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 1.5  # a long-lived node's subscription may match later than the first one
-        while ok() and time.monotonic() < end:
-            self.publish_diagnostics()
-            executor.spin_once(timeout_sec=0.1)
+        self.publish_diagnostics()
         self.diag_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
 
     def shutdown(self) -> None:

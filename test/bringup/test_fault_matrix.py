@@ -181,6 +181,11 @@ def _servos_safe(chain: DynamixelChain, ids: list[int]) -> str:
     return ""
 
 
+def _extra_output(trial: Trial) -> list[str]:
+    """The tail of what each injected process printed (those that have exited)."""
+    return [p.communicate()[0][-1500:] for p in trial.extra if p.poll() is not None]
+
+
 def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + float(msg.header.stamp.nanosec) * 1e-9
 
@@ -269,7 +274,7 @@ def _inject_and_judge(
     results = list(trial.out.glob("*/result.json"))
     assert results, output[-3000:]
     result = json.loads(results[0].read_text())
-    assert result["outcome"] == "aborted", result
+    assert result["outcome"] == "aborted", (result["outcome"], result["reason"], output[-2000:], _extra_output(trial))
     assert any(r in result["reason"] for r in reason), (result["reason"], output[-2000:])
     # the code result.json names (contract 1; the engine's own for a node death or a conflict)
     assert any(str(result.get("fault", "")).startswith(f) for f in fault), (result["reason"], result.get("fault"))

@@ -43,9 +43,13 @@ GRAPH_PERIOD = 0.2  # s between checks of who publishes /motor_commands
 CONFIGURE_TIMEOUT = 15.0  # s: pinging and configuring 20 servos, with retries
 # Last words of a node that exits on a fatal fault: how long it looks for listeners when the graph shows
 # none, how long it waits for those the graph shows to match, and how long all must stay matched
+# Fast DDS announces a participant every 3 s after its first five: under load a just-started node met
+# the supervisor's participant up to 7.4 s after its first words (measured, docs/safety.md)
 LAST_WORDS_ALONE = 3.0  # s
-LAST_WORDS_WAIT = 10.0  # s
-LAST_WORDS_QUIET = 1.0  # s
+LAST_WORDS_MIN = 8.0  # s
+LAST_WORDS_WAIT = 12.0  # s
+LAST_WORDS_QUIET = 0.5  # s between two rounds
+LAST_WORDS_ACK = 3.5  # s: one round's wait for acknowledgements (Fast DDS's heartbeat period is 3 s)
 
 
 class _Job:
@@ -545,31 +549,34 @@ class BusNode(LifecycleNode):
     def say_last_words(self, executor: Any, wait: float = LAST_WORDS_WAIT) -> None:
         """Before exiting on a fatal fault: tell every /diagnostics subscriber of the graph (ERROR, fault).
 
-        A node that has just started meets the graph one participant at a time, and on a loaded machine
-        the supervisor's subscription can match seconds after the first one: the words go out until every
-        subscriber the graph knows has matched and the graph has stayed so for LAST_WORDS_QUIET s.
+        A node that has just started meets the graph one participant at a time, and matching is one-sided:
+        this writer can have matched a reader whose participant has not yet matched it back, and that
+        reader drops what it is sent (seen under load: the supervisor never heard a second bus node that
+        the recorder did). So the words are said in rounds, each waiting for every matched reader's
+        acknowledgement (readers acknowledge on the writer's heartbeat, every few seconds), until two
+        rounds in a row reach every subscriber the graph shows, and not before LAST_WORDS_MIN s (a
+        participant the graph does not show yet is met on its next announcement); at most ``wait`` s.
         """
         start = time.monotonic()
-        settled_since: float | None = None
-        next_say = 0.0
-        while ok() and time.monotonic() < start + wait:
-            now = time.monotonic()
+        end = start + wait
+        alone_until = start + LAST_WORDS_ALONE
+        reached = -1  # subscribers the last round reached, all of them acknowledging
+        while ok() and time.monotonic() < end:
             matched = self.diag_pub.get_subscription_count()
             known = self.count_subscribers(topics.DIAGNOSTICS)
-            if known == 0 and now > start + LAST_WORDS_ALONE:
+            if known == 0 and time.monotonic() > alone_until:
                 break  # nobody listens
-            if matched == 0 or matched < known:
-                settled_since = None
-            elif settled_since is None:
-                settled_since = now
-            elif now - settled_since >= LAST_WORDS_QUIET:
+            if not matched:
+                executor.spin_once(timeout_sec=0.05)
+                continue
+            self.publish_diagnostics()
+            left = max(0.0, end - time.monotonic())
+            acked = self.diag_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=min(LAST_WORDS_ACK, left)))
+            everyone = acked and matched >= self.count_subscribers(topics.DIAGNOSTICS)
+            if everyone and reached == matched and time.monotonic() >= start + min(wait, LAST_WORDS_MIN):
                 break
-            if matched and now >= next_say:
-                self.publish_diagnostics()
-                next_say = now + 0.25
-            executor.spin_once(timeout_sec=0.05)
-        self.publish_diagnostics()
-        self.diag_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+            reached = matched if everyone else -1
+            executor.spin_once(timeout_sec=LAST_WORDS_QUIET)
 
     def shutdown(self) -> None:
         self.active.clear()

@@ -147,8 +147,12 @@ def _config(tmp: Path, chain: DynamixelChain | None, board: ArduinoBoard | None)
         text = text.replace("/dev/ttyUSB0", str(chain.path)).replace("/dev/ttyACM0", str(board.path))
         # The emulated chain answers from a thread of this test process, which also spins the watcher
         # node: on a loaded machine it can go unanswered for a few hundred ms, which a servo on the
-        # robot's bus never does. The silent-servo rows then take 1 s to be named, not 0.25 s.
-        text = text.replace("silent_after: 250 ms", "silent_after: 1 s")
+        # robot's bus never does. The silent-servo rows then take 1 s to be named, not 0.25 s, and the
+        # whole chain is lost after 1 s of silence, not 0.5 s (a CI run starved it 0.5 s while a second
+        # bus node started).
+        text = text.replace("silent_after: 250 ms", "silent_after: 1 s").replace(
+            "lost_after: 500 ms", "lost_after: 1 s"
+        )
     hardware.write_text(text)
     return config_dir
 
@@ -459,7 +463,8 @@ ROBOT_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
             ("second trial supervisor", "2 nodes named /trial_supervisor"), ("second_supervisor", "foreign_commander")
         ),
     ),
-    "second_bus_node": (_second_bus_node, _case("dynamixel_bus", "port_busy", "port_busy")),
+    # the second node's start-up and its last words (up to 12 s, docs/safety.md) fit in the trial
+    "second_bus_node": (_second_bus_node, _case("dynamixel_bus", "port_busy", "port_busy", max_duration=40.0)),
     "foreign_publisher": (_foreign_publisher, _case("foreign", "foreign_commander", "foreign_commander")),
     "second_clock": (_second_clock, _case("/clock", "second_clock")),
 }

@@ -130,8 +130,12 @@ class EmulatedServo:
             self.velocity = 0.0
         elif mode == 3:
             error = self.get(ct.GOAL_POSITION, 4, signed=True) - self.position
+            # a first-order approach to the goal (0.05 s), at most 6 rad/s, taken exactly: a starved
+            # emulator's long step must not overshoot the goal and ring about it
             v_max = 6.0 * TICKS_PER_RAD
-            self.velocity = max(-v_max, min(v_max, error / 0.05))
+            move = error * -math.expm1(-dt / 0.05) if dt > 0 else 0.0
+            move = max(-v_max * dt, min(v_max * dt, move))
+            self.velocity = move / dt if dt > 0 else 0.0
             current = round(max(-1193, min(1193, error * 2.0 + self.load / ct.AMPERE_PER_UNIT)))
         elif mode == 0:
             current = self.get(ct.GOAL_CURRENT, 2, signed=True)

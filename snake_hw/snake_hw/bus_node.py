@@ -41,10 +41,10 @@ LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 COMPONENT = topics.BUS_NODE
 GRAPH_PERIOD = 0.2  # s between checks of who publishes /motor_commands
 CONFIGURE_TIMEOUT = 15.0  # s: pinging and configuring 20 servos, with retries
-# Last words of a node that exits on a fatal fault: how long it looks for listeners when the graph shows
-# none, how long it waits for those the graph shows to match, and how long all must stay matched
-# Fast DDS announces a participant every 3 s after its first five: under load a just-started node met
-# the supervisor's participant up to 7.4 s after its first words (measured, docs/safety.md)
+# Last words of a node that exits on a fatal fault (say_last_words): how long it looks for listeners when
+# the graph shows none, its shortest and longest saying, the pause between two rounds and one round's
+# wait for acknowledgements. Fast DDS announces a participant every 3 s after its first five: under load
+# a just-started node met the supervisor's participant up to 7.4 s after its first words (docs/safety.md)
 LAST_WORDS_ALONE = 3.0  # s
 LAST_WORDS_MIN = 8.0  # s
 LAST_WORDS_WAIT = 12.0  # s

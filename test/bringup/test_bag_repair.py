@@ -211,6 +211,22 @@ def test_repair_of_damaged_synthetic_bags(compression: str, tmp_path: Path) -> N
         check_repair(copy, expected, layout.all_messages, what)
 
 
+def test_a_message_index_flipped_into_a_message_is_damage_not_a_message(tmp_path: Path) -> None:
+    """Bit 1 of a message index's opcode (0x07) makes it a message (0x05): a chunked file keeps none such."""
+    bag = synthetic_bag(tmp_path / "bag", "zstd")
+    mcap = next(bag.glob("*.mcap"))
+    layout = layout_of(mcap)
+    data = bytearray(layout.mcap)
+    end_of_first = layout.chunks[0][1]
+    assert data[end_of_first] == 0x07  # the writer puts the chunk's message indexes right after it
+    data[end_of_first] ^= 0x02
+    mcap.write_bytes(bytes(data))
+    found = scan(mcap)
+    assert not found.complete and "do not read" in found.error
+    report = repair(bag)
+    assert messages_of(report.output or mcap) == layout.all_messages  # every chunk intact, nothing invented
+
+
 def test_a_flip_in_the_chunk_holding_the_channels_keeps_the_later_chunks(trial_bag: Path, tmp_path: Path) -> None:
     """The first chunk defines every channel; with it and the summary gone, metadata.yaml names the channels."""
     mcap = next(trial_bag.glob("*.mcap"))

@@ -6,6 +6,7 @@ import json
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,6 +91,28 @@ class Rig:
     test_node: Node
 
 
+@pytest.fixture
+def make_rig(ros_context: Any) -> Iterator[Callable[[Any, type[TinyController]], Rig]]:
+    """Builds rigs on the test's context and destroys their nodes after the test, passed or failed.
+
+    A node left alive by a failed test stays in the graph (the context's participant outlives its
+    shutdown in this process), and the next test would see two /mock_hardware publishers of /clock.
+    """
+    made: list[Rig] = []
+
+    def build(config: Any, commander: type[TinyController]) -> Rig:
+        made.append(rig(ros_context, config, commander))
+        return made[-1]
+
+    try:
+        yield build
+    finally:
+        for r in made:
+            for executor, node in ((r.test_exec, r.test_node), (r.mock_exec, r.mock_node)):
+                executor.shutdown(timeout_sec=1.0)
+                node.destroy_node()
+
+
 def rig(ros_context: Any, config: Any, commander: type[TinyController]) -> Rig:
     twin = Twin(config, "i", seed=3)
     shape = twin.start()
@@ -105,10 +128,10 @@ def rig(ros_context: Any, config: Any, commander: type[TinyController]) -> Rig:
     return Rig(twin, shape, hw, mock_exec, mock_node, ctrl, test_exec, test_node)
 
 
-def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
+def test_twin_node_lockstep_topics_rates_services(make_rig: Any) -> None:
     config = load_config()
-    r = rig(ros_context, config, TinyController)
-    twin, hw, mock_exec, mock_node = r.twin, r.hw, r.mock_exec, r.mock_node
+    r = make_rig(config, TinyController)
+    twin, hw, mock_exec = r.twin, r.hw, r.mock_exec
     ctrl, test_exec, test_node = r.ctrl, r.test_exec, r.test_node
     goal = ctrl.goal
     t_start = twin.time
@@ -127,8 +150,13 @@ def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
     assert hw.lockstep_timeouts == 0
     assert twin.time == pytest.approx(t_start + SIM_SECONDS, abs=1e-6)
     clocks = np.array([msgconv.from_time(c.clock) for c in ctrl.received[topics.CLOCK]])
-    assert np.all(np.diff(clocks) > 0)
-    assert np.median(np.diff(clocks)) == pytest.approx(1.0 / config.controllers.rate, abs=1e-6)
+    # time never runs back; a tick may come twice (the heartbeat repeats it while the twin waits on a
+    # starved commander), and every period has its tick
+    assert np.all(np.diff(clocks) >= 0)
+    ticks = np.unique(clocks)
+    period = 1.0 / config.controllers.rate
+    assert np.allclose(np.diff(ticks), period, atol=1e-6)
+    assert ticks[-1] - ticks[0] >= SIM_SECONDS - 2 * period
 
     # rates on simulated time, counted from the stamps
     def rate(topic: str) -> float:
@@ -180,8 +208,6 @@ def test_twin_node_lockstep_topics_rates_services(ros_context: Any) -> None:
     assert twin.initial_shape is not None
     # real time x10: the sim ran no faster than asked
     assert (twin.time - sim0) <= 10.0 * (time.monotonic() - wall0) + 0.5
-    test_node.destroy_node()
-    mock_node.destroy_node()
 
 
 class WallClockController(TinyController):
@@ -199,15 +225,15 @@ class WallClockController(TinyController):
         )
 
 
-def test_a_commander_on_another_clock_is_held_and_named(ros_context: Any) -> None:
+def test_a_commander_on_another_clock_is_held_and_named(make_rig: Any) -> None:
     """Stamps ahead of the twin's time: ERROR second_clock naming both causes, joints held, no free run."""
     import dataclasses
 
     config = load_config()
     config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, lockstep_timeout=0.05))
-    r = rig(ros_context, config, WallClockController)
-    shape, hw, mock_exec, mock_node = r.shape, r.hw, r.mock_exec, r.mock_node
-    ctrl, test_exec, test_node = r.ctrl, r.test_exec, r.test_node
+    r = make_rig(config, WallClockController)
+    shape, hw, mock_exec = r.shape, r.hw, r.mock_exec
+    ctrl, test_exec = r.ctrl, r.test_exec
     runner = threading.Thread(target=hw.run, args=(mock_exec, 0.3), daemon=True)
     runner.start()
     deadline = time.monotonic() + 60.0
@@ -231,5 +257,3 @@ def test_a_commander_on_another_clock_is_held_and_named(ros_context: Any) -> Non
     assert hw.guard.refused >= 25
     position = ctrl.received[topics.MOTOR_STATES][-1].position[0]
     assert abs(position - shape[0]) < 0.05
-    test_node.destroy_node()
-    mock_node.destroy_node()

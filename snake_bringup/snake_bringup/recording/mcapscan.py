@@ -19,6 +19,7 @@ METADATA, DATA_END = 0x0C, 0x0F
 KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 CHUNK_FIXED = 8 + 8 + 8 + 4 + 4 + 8  # start, end, uncompressed size, crc, compression length, records length
 FOOTER_LENGTH = 8 + 8 + 4
+MESSAGE_FIXED = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 # A chunk the recorder writes holds ~0.5 MiB; anything claiming more than this is a damaged length field.
 MAX_CHUNK_BYTES = 1 << 30
 COMPRESSIONS = ("", "zstd", "lz4")
@@ -84,7 +85,8 @@ class Scan:
     footer_ok: bool = False
     summary_trusted: bool = False
     chunks: list[ChunkSpan] = field(default_factory=list)
-    loose_messages: list[tuple[int, MessageRec]] = field(default_factory=list)  # (offset, message) outside chunks
+    # (offset, message) outside chunks: kept only in a file with no chunks (see _distrust_loose_messages)
+    loose_messages: list[tuple[int, MessageRec]] = field(default_factory=list)
     # Definitions by trust: from CRC-checked chunks, from a CRC-checked summary, from elsewhere.
     schemas: dict[int, SchemaRec] = field(default_factory=dict)
     channels: dict[int, ChannelRec] = field(default_factory=dict)
@@ -345,6 +347,19 @@ def _walk_gap(buf: bytes, start: int, end: int, out: Scan, summary: tuple[int, i
         out.damaged.append((pos, end))
 
 
+def _distrust_loose_messages(out: Scan) -> None:
+    """In a chunked file, a message record outside every chunk is damage, not a message.
+
+    A writer chunks all of its messages or none (chunking, like the CRC, is a writer option), and a
+    record between chunks carries no CRC. One flipped bit turns a message index (opcode 0x07) into a
+    message (0x05) whose fields are index entries (seen in CI: a message that had never been
+    recorded). So its bytes are reported as damaged and nothing of it is kept.
+    """
+    for at, message in out.loose_messages:
+        out.damaged.append((at, at + 9 + MESSAGE_FIXED + len(message.data)))
+    out.loose_messages.clear()
+
+
 def scan_bytes(buf: bytes, path: Path | str = "") -> Scan:
     """Scan an MCAP image: every intact chunk, the records between them, and where the damage is."""
     size = len(buf)
@@ -363,6 +378,8 @@ def scan_bytes(buf: bytes, path: Path | str = "") -> Scan:
     for gap_start, gap_end in zip(edges[::2], edges[1::2], strict=True):
         if gap_end > gap_start:
             _walk_gap(buf, gap_start, gap_end, out, summary)
+    if out.chunks and out.loose_messages:
+        _distrust_loose_messages(out)
     if footer is not None and footer[0] > 0 and footer[2] < 0:
         out.damaged.append((footer[0], footer[1]))  # the summary fails its CRC: its definitions are not trusted
     out.damaged.sort()

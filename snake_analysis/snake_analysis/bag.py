@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -186,83 +187,125 @@ def _fill(n: int, width: int) -> FloatArray:
     return np.full((n, width), np.nan)
 
 
-def _motors(msgs: list[Any], col: _Collector) -> MotorSeries:
+Group = tuple[NDArray[np.intp], tuple[str, ...], tuple[NDArray[np.intp], NDArray[np.intp]]]
+
+
+def _groups(msgs: list[Any], col: _Collector, key: str, prefix: str, n: int) -> list[Group]:
+    """Row indexes of the messages sharing one name list, the list, and its (source, column) indexes.
+
+    A trial's stream keeps one name list throughout, so each field is stacked once per group rather
+    than indexed once per message.
+    """
+    by_names: dict[tuple[str, ...], list[int]] = {}
+    for r, m in enumerate(msgs):
+        by_names.setdefault(tuple(m.name), []).append(r)
+    return [
+        (np.asarray(rows, dtype=np.intp), names, col.cols(key, list(names), prefix, n))
+        for names, rows in by_names.items()
+    ]
+
+
+def _stack(msgs: list[Any], rows: NDArray[np.intp], field: str, width: int, dtype: Any = float) -> NDArray[Any]:
+    """One array field of the given rows, as rows x ``width`` (the name list's length).
+
+    A message whose field is shorter than its name list (a driver that fills only some fields)
+    reads NaN (0 for integer and boolean fields) where it has no value.
+    """
+    values = [np.asarray(getattr(msgs[r], field), dtype=dtype).ravel() for r in rows]
+    if all(v.size == width for v in values):
+        return np.stack(values) if values else np.empty((0, width), dtype=dtype)
+    fill = np.nan if np.dtype(dtype).kind == "f" else 0
+    out = np.full((len(values), width), fill, dtype=dtype)
+    for i, v in enumerate(values):
+        out[i, : min(width, v.size)] = v[:width]
+    return out
+
+
+def _motors(t: FloatArray, msgs: list[Any], col: _Collector) -> MotorSeries:
     n = len(msgs)
-    t = np.empty(n)
     pos, cur, volt = _fill(n, N_PITCH), _fill(n, N_PITCH), _fill(n, N_PITCH)
     err = np.zeros((n, N_PITCH), dtype=np.int64)
-    for r, m in enumerate(msgs):
-        t[r] = _stamp(m)
-        src, dst = col.cols("motors", m.name, "pitch_", N_PITCH)
-        valid = np.asarray(m.valid, dtype=bool)[src]
-        s, d = src[valid], dst[valid]
-        pos[r, d] = np.asarray(m.position)[s]
-        cur[r, d] = np.asarray(m.current)[s]
-        volt[r, d] = np.asarray(m.voltage)[s]
-        err[r, dst] = np.asarray(m.hardware_error)[src]
+    for rows, names, (src, dst) in _groups(msgs, col, "motors", "pitch_", N_PITCH):
+        w = len(names)
+        valid = _stack(msgs, rows, "valid", w, bool)[:, src]
+        for out, name in ((pos, "position"), (cur, "current"), (volt, "voltage")):
+            block = out[rows[:, None], dst[None, :]]
+            np.copyto(block, _stack(msgs, rows, name, w)[:, src], where=valid)
+            out[rows[:, None], dst[None, :]] = block
+        err[rows[:, None], dst[None, :]] = _stack(msgs, rows, "hardware_error", w, np.int64)[:, src]
     return MotorSeries(t, pos, cur, volt, err)
 
 
-def _rows(msgs: list[Any], field: str, width: int) -> tuple[FloatArray, FloatArray]:
-    """Stamps and one array field per message, NaN-padded to ``width`` columns."""
-    t = np.empty(len(msgs))
+def _rows(msgs: list[Any], field: str, width: int) -> FloatArray:
+    """One array field per message, NaN-padded to ``width`` columns."""
     out = _fill(len(msgs), width)
     for r, m in enumerate(msgs):
-        t[r] = _stamp(m)
         vals = np.asarray(getattr(m, field), dtype=float)[:width]
         out[r, : vals.size] = vals
-    return t, out
+    return out
 
 
-def _forces(msgs: list[Any]) -> ForceSeries:
-    return ForceSeries(*_rows(msgs, "force", N_WHEELS))
+def _forces(t: FloatArray, msgs: list[Any]) -> ForceSeries:
+    return ForceSeries(t, _rows(msgs, "force", N_WHEELS))
 
 
-def _pitches(msgs: list[Any]) -> PitchSeries:
-    return PitchSeries(*_rows(msgs, "pitch", N_LINKS))
+def _pitches(t: FloatArray, msgs: list[Any]) -> PitchSeries:
+    return PitchSeries(t, _rows(msgs, "pitch", N_LINKS))
 
 
-def _tracking(msgs: list[Any], col: _Collector) -> TrackingSeries:
+def _tracking(t: FloatArray, msgs: list[Any], col: _Collector) -> TrackingSeries:
     n = len(msgs)
-    t = np.empty(n)
     x, z = _fill(n, N_WHEELS), _fill(n, N_WHEELS)
-    for r, m in enumerate(msgs):
-        t[r] = _stamp(m)
-        src, dst = col.cols("tracking", m.name, "wheel_", N_WHEELS)
-        x[r, dst] = np.asarray(m.x)[src]
-        z[r, dst] = np.asarray(m.z)[src]
+    for rows, names, (src, dst) in _groups(msgs, col, "tracking", "wheel_", N_WHEELS):
+        x[rows[:, None], dst[None, :]] = _stack(msgs, rows, "x", len(names))[:, src]
+        z[rows[:, None], dst[None, :]] = _stack(msgs, rows, "z", len(names))[:, src]
     return TrackingSeries(t, x, z)
 
 
-def _status(msgs: list[Any]) -> StatusSeries:
-    t = np.array([_stamp(m) for m in msgs])
+def _status(t: FloatArray, msgs: list[Any]) -> StatusSeries:
     phase = np.array([int(m.phase) for m in msgs], dtype=np.int64)
     stalls = np.array([int(m.stalls) for m in msgs], dtype=np.int64)
     last = msgs[-1]
     return StatusSeries(t, phase, stalls, str(last.trial_id), str(last.controller), str(last.case_name))
 
 
-def _sorted(rows: list[tuple[float, Any]]) -> list[Any]:
+def _sorted(stamps: list[float], msgs: list[Any]) -> tuple[FloatArray, list[Any]]:
+    """The messages in stamp order, and their stamps (each taken once, while reading)."""
     # Stamps, not receive order, define the timeline; a late message must not fold time back.
-    return [m for _, m in sorted(rows, key=lambda r: r[0])]
+    t = np.asarray(stamps, dtype=float)
+    order = np.argsort(t, kind="stable")
+    return t[order], [msgs[i] for i in order]
+
+
+# Type stores by the bag's embedded definitions: the bags of one campaign (one recorder, one
+# snake_msgs) share theirs, and building one costs more than reading a short trial's messages.
+_STORES: dict[tuple[tuple[str, str, str], ...], Any] = {}
+_STORES_KEPT = 16
 
 
 def _typestore_for(connections: list[Any]) -> Any:
     """Types from the bag's embedded definitions, with the shipped ones where the bag has none or bad ones."""
     from rosbags.interfaces import MessageDefinitionFormat
+
+    key = tuple(sorted({(c.msgtype, str(c.msgdef.format), c.msgdef.data or "") for c in connections}))
+    store = _STORES.get(key)
+    if store is None:
+        if len(_STORES) >= _STORES_KEPT:
+            _STORES.pop(next(iter(_STORES)))
+        store = _STORES[key] = _build_typestore(connections, MessageDefinitionFormat)
+    return store
+
+
+def _build_typestore(connections: list[Any], formats: Any) -> Any:
     from rosbags.typesys import get_types_from_idl, get_types_from_msg
 
     embedded: dict[str, Any] = {}
     for conn in connections:
         fmt, text = conn.msgdef.format, conn.msgdef.data
-        if fmt == MessageDefinitionFormat.NONE or not text:
+        if fmt == formats.NONE or not text:
             continue
         try:
-            parsed = (
-                get_types_from_msg(text, conn.msgtype)
-                if fmt == MessageDefinitionFormat.MSG
-                else get_types_from_idl(text)
-            )
+            parsed = get_types_from_msg(text, conn.msgtype) if fmt == formats.MSG else get_types_from_idl(text)
         except Exception:  # a definition rosbags cannot parse: the shipped .msg files still describe it
             continue
         embedded.update(parsed)
@@ -283,7 +326,12 @@ def read_bag(path: Path) -> BagData:
         raise BagError(path / "metadata.yaml", "missing: not a rosbag2 bag directory")
     data = BagData(path=path)
     col = _Collector()
-    stamped: dict[str, list[tuple[float, Any]]] = {t: [] for t in TOPICS}
+    stamps: dict[str, list[float]] = {t: [] for t in TOPICS}
+    msgs: dict[str, list[Any]] = {t: [] for t in TOPICS}
+    # The cyclic collector would walk every message kept so far, again and again as they pile up
+    # (a 100 s trial keeps ~10k): off while reading; any cycles left are collected once it is back on.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         # Reader, not AnyReader: a recorder's type hash that differs from rosbags' own must not stop the analysis.
         with Reader(path) as reader:
@@ -291,31 +339,36 @@ def read_bag(path: Path) -> BagData:
             store = _typestore_for(conns)
             for conn, _ts, raw in reader.messages(connections=conns):
                 msg = store.deserialize_cdr(raw, conn.msgtype)
-                stamped[conn.topic].append((_stamp(msg), msg))
+                stamps[conn.topic].append(_stamp(msg))
+                msgs[conn.topic].append(msg)
     except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
         raise BagError(
             path,
             f"unreadable bag, truncated or damaged ({type(exc).__name__}: {str(exc)[:200]}); "
             f"`snake bag repair {path}` writes what is intact beside it",
         ) from exc
+    finally:
+        if collecting:
+            gc.enable()
+    times: dict[str, FloatArray] = {}
     for topic in TOPICS:
-        col.rows[topic] = _sorted(stamped[topic])
+        times[topic], col.rows[topic] = _sorted(stamps[topic], msgs[topic])
         if not col.rows[topic]:
             data.notes.append(f"topic {topic} missing or empty in {path}")
     rows = col.rows
     if rows["/motor_states"]:
-        data.motors = _motors(rows["/motor_states"], col)
+        data.motors = _motors(times["/motor_states"], rows["/motor_states"], col)
     if rows["/contact_forces"]:
-        data.forces = _forces(rows["/contact_forces"])
+        data.forces = _forces(times["/contact_forces"], rows["/contact_forces"])
     if rows["/link_pitches"]:
-        data.pitches = _pitches(rows["/link_pitches"])
+        data.pitches = _pitches(times["/link_pitches"], rows["/link_pitches"])
     if rows["/wheel_tracking"]:
-        data.tracking = _tracking(rows["/wheel_tracking"], col)
+        data.tracking = _tracking(times["/wheel_tracking"], rows["/wheel_tracking"], col)
     if rows["/terrain"]:
         m = rows["/terrain"][-1]
         data.terrain = TerrainLine(
             str(m.case_name), np.asarray(m.x, dtype=float), np.asarray(m.z, dtype=float), float(m.finish_x)
         )
     if rows["/trial_status"]:
-        data.status = _status(rows["/trial_status"])
+        data.status = _status(times["/trial_status"], rows["/trial_status"])
     return data

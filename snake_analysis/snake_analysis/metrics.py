@@ -75,11 +75,19 @@ class Performance:
     notes: tuple[str, ...]
 
 
-def clearance(frames: Frames, profile: Profile | None, wheel_radius: float) -> float:
-    """S3.1.2: closest distance of each wheel centre to the profile minus the radius, over wheels and frames."""
+def clearance(
+    frames: Frames, profile: Profile | None, wheel_radius: float, distance: FloatArray | None = None
+) -> float:
+    """S3.1.2: closest distance of each wheel centre to the profile minus the radius, over wheels and frames.
+
+    ``distance``: the wheel centres' distances to this profile when already known (the reaction-force
+    reconstruction finds them), so the closest points are not searched twice.
+    """
     if profile is None or not frames.has.get("tracking"):
         return float("nan")
-    d = profile.closest(frames.wheel_x, frames.wheel_z).distance - wheel_radius
+    if distance is None:
+        distance = profile.closest(frames.wheel_x, frames.wheel_z).distance
+    d = distance - wheel_radius
     return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
 
 
@@ -136,7 +144,7 @@ def performance(
     if not frames.has.get("forces"):
         notes.append("no /contact_forces: reaction forces and propulsion are NaN")
     return Performance(
-        clearance=clearance(frames, profile, k.wheel_radius),
+        clearance=clearance(frames, profile, k.wheel_radius, rf.distance if rf is not None else None),
         max_torque=max_torque(frames, k.torque_constant),
         max_total_current=max_total_current(frames),
         propulsion=propulsion(rf),

@@ -89,23 +89,20 @@ def longest_section(suspended_inner: BoolArray, fz: FloatArray) -> tuple[FloatAr
     n = suspended_inner.shape[0]
     links = np.full(n, np.nan)
     ends = np.full(n, np.nan)
-    for r in range(n):
-        row = suspended_inner[r]
-        best, best_a = 0, -1
-        k = 1  # wheel index 0 (wheel 1) cannot be inner
-        while k < N_WHEELS - 1:
-            if row[k] and not row[k - 1]:
-                j = k
-                while j < N_WHEELS - 1 and row[j]:
-                    j += 1
-                # inner wheels k..j-1, ends k-1 and j (0-based)
-                if j < N_WHEELS and not row[j] and j - (k - 1) > best:
-                    best, best_a = j - (k - 1), k - 1
-                k = j
-            k += 1
-        if best >= 2:
-            links[r] = best
-            ends[r] = fz[r, best_a] + fz[r, best_a + best]
+    row = np.asarray(suspended_inner, dtype=bool)
+    # all frames at once: every (a, b) with at least one wheel between, longest first and, at one
+    # length, the most anterior first; a frame takes the first section it has
+    # (prefix[:, k] counts the qualifying wheels before wheel index k)
+    prefix = np.zeros((n, N_WHEELS + 1), dtype=np.int64)
+    np.cumsum(row, axis=1, out=prefix[:, 1:])
+    free = np.ones(n, dtype=bool)
+    for span in range(N_WHEELS - 1, 1, -1):
+        for a in range(N_WHEELS - span):
+            b = a + span
+            found = free & ~row[:, a] & ~row[:, b] & (prefix[:, b] - prefix[:, a + 1] == span - 1)
+            links[found] = span
+            ends[found] = fz[found, a] + fz[found, b]
+            free &= ~found
     return links, ends
 
 

@@ -133,7 +133,9 @@ def custom_data(bag_dir: Path) -> dict[str, str]:
     import yaml
 
     try:
-        doc = yaml.safe_load((bag_dir / "metadata.yaml").read_text(encoding="utf-8"))
+        # the C loader when PyYAML has it: a recorded config in custom_data makes the file long
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        doc = yaml.load((bag_dir / "metadata.yaml").read_text(encoding="utf-8"), Loader=loader)
         raw = doc["rosbag2_bagfile_information"].get("custom_data") or {}
     except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
         raise TrialError(f"{bag_dir / 'metadata.yaml'}: not a readable rosbag2 metadata.yaml ({exc})") from exc

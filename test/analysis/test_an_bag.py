@@ -26,6 +26,17 @@ def test_an_bag_arrays_per_topic(tmp_path: Path) -> None:
     assert bag.notes == []
 
 
+def test_an_bag_a_field_shorter_than_the_names_reads_nan(tmp_path: Path) -> None:
+    """A driver that fills only some fields (no current read): NaN where a value is missing, no exception."""
+    spec = SyntheticTrial(duration=1.0, current=lambda t: np.zeros(0), position=lambda t: np.full(4, 0.25))
+    bag = read_bag(write_trial(tmp_path, spec) / "bag")
+    assert bag.motors is not None
+    assert np.isnan(bag.motors.current).all()
+    np.testing.assert_allclose(bag.motors.position[:, :4], 0.25)
+    assert np.isnan(bag.motors.position[:, 4:]).all()
+    np.testing.assert_allclose(bag.motors.voltage, 14.0)
+
+
 def test_an_bag_alignment_is_linear_interpolation_at_60hz(tmp_path: Path) -> None:
     spec = SyntheticTrial(duration=1.5, current=lambda t: np.full(10, 2.0 * t - 1.0))
     frames = align(read_bag(write_trial(tmp_path, spec) / "bag"))

@@ -196,9 +196,13 @@ def _groups(msgs: list[Any], col: _Collector, key: str, prefix: str, n: int) -> 
     A trial's stream keeps one name list throughout, so each field is stacked once per group rather
     than indexed once per message.
     """
-    by_names: dict[tuple[str, ...], list[int]] = {}
-    for r, m in enumerate(msgs):
-        by_names.setdefault(tuple(m.name), []).append(r)
+    first = msgs[0].name if msgs else []
+    if all(m.name == first for m in msgs):  # one list compare per message, in C
+        by_names = {tuple(first): list(range(len(msgs)))}
+    else:
+        by_names = {}
+        for r, m in enumerate(msgs):
+            by_names.setdefault(tuple(m.name), []).append(r)
     return [
         (np.asarray(rows, dtype=np.intp), names, col.cols(key, list(names), prefix, n))
         for names, rows in by_names.items()
@@ -211,13 +215,18 @@ def _stack(msgs: list[Any], rows: NDArray[np.intp], field: str, width: int, dtyp
     A message whose field is shorter than its name list (a driver that fills only some fields)
     reads NaN (0 for integer and boolean fields) where it has no value.
     """
-    values = [np.asarray(getattr(msgs[r], field), dtype=dtype).ravel() for r in rows]
-    if all(v.size == width for v in values):
-        return np.stack(values) if values else np.empty((0, width), dtype=dtype)
+    values = [getattr(msgs[r], field) for r in rows]
+    try:
+        out = np.array(values, dtype=dtype)  # equal lengths, the usual case: one conversion in C
+    except ValueError:  # ragged
+        out = np.empty(0)
+    if out.shape == (len(values), width):
+        return out
     fill = np.nan if np.dtype(dtype).kind == "f" else 0
     out = np.full((len(values), width), fill, dtype=dtype)
     for i, v in enumerate(values):
-        out[i, : min(width, v.size)] = v[:width]
+        flat = np.asarray(v, dtype=dtype).ravel()[:width]
+        out[i, : flat.size] = flat
     return out
 
 
@@ -337,10 +346,15 @@ def read_bag(path: Path) -> BagData:
         with Reader(path) as reader:
             conns = [c for c in reader.connections if c.topic in TOPICS]
             store = _typestore_for(conns)
+            deserialize = store.deserialize_cdr
+            # per connection: its type and the two lists it appends to (no lookups per message)
+            sinks = {c.id: (c.msgtype, stamps[c.topic].append, msgs[c.topic].append) for c in conns}
             for conn, _ts, raw in reader.messages(connections=conns):
-                msg = store.deserialize_cdr(raw, conn.msgtype)
-                stamps[conn.topic].append(_stamp(msg))
-                msgs[conn.topic].append(msg)
+                msgtype, add_stamp, add_msg = sinks[conn.id]
+                msg = deserialize(raw, msgtype)
+                stamp = msg.header.stamp
+                add_stamp(float(stamp.sec) + 1e-9 * float(stamp.nanosec))  # as _stamp, inlined
+                add_msg(msg)
     except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
         raise BagError(
             path,

@@ -69,7 +69,8 @@ def test_bus_node_lifecycle_against_the_emulated_chain(listener, start_node, tmp
         assert s1.table[ct.BUS_WATCHDOG] in (5, 0xFF)  # armed; tripped once the node fell silent
         # cleanup closes the port: configure works again afterwards
         assert _transition(listener, "dynamixel_bus", "cleanup").success
-        assert _transition(listener, "dynamixel_bus", "configure").success
+        # a failed configure's reason is in the node's log (seen once in a loaded run, cause unknown)
+        assert _transition(listener, "dynamixel_bus", "configure").success, node.stop()[-3000:]
         node.stop()
 
 

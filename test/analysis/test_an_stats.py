@@ -70,6 +70,25 @@ def test_an_stats_longest_section_by_inner_wheels() -> None:
     assert links[3] == 2 and ends[3] == fz[3, 0] + fz[3, 2]
 
 
+def test_an_stats_longest_section_on_every_pattern_of_ten_wheels() -> None:
+    """All 1024 patterns against the definition, one frame at a time: ends not inner, all between inner."""
+    rows = ((np.arange(1024)[:, None] >> np.arange(10)) & 1).astype(bool)
+    fz = np.random.default_rng(1).normal(size=(1024, 10))
+    links, ends = longest_section(rows, fz)
+    for r, row in enumerate(rows):
+        sections = [
+            (b - a, -a)
+            for a in range(10)
+            for b in range(a + 2, 10)
+            if not row[a] and not row[b] and row[a + 1 : b].all()
+        ]
+        if not sections:
+            assert np.isnan(links[r]) and np.isnan(ends[r])
+            continue
+        span, minus_a = max(sections)  # the longest, then the most anterior
+        assert links[r] == span and ends[r] == fz[r, -minus_a] + fz[r, -minus_a + span]
+
+
 def test_an_stats_ideal_relation_slope_and_intercept() -> None:
     # S3.3: slope n_f n_b/(n_f+n_b) L against F_r,z,1, intercept -(n_f+n_b)/2 w L
     for n_f, n_b in [(1, 1), (3, 2), (4, 5)]:

@@ -5,11 +5,20 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import sys
 import threading
 import time
 import tty
 from pathlib import Path
 from typing import Self
+
+# A real servo or sensor board answers within its own return delay whatever the PC is doing; an
+# emulated one is a thread that must take the GIL from the process's other threads (the test's ROS
+# listener, above all), which Python hands over every switch interval (5 ms by default). Measured
+# with three busy loops on two cores, a thread answering a pty from a process whose main thread
+# computes: round trip p50 5.2 ms, p99 21-26 ms, max 38-251 ms at 5 ms; 1.9 ms, 9-10 ms, 12-14 ms
+# at 0.5 ms. The loaded fault matrix and bus-node tests lost servos to the long tail.
+GIL_SWITCH = 0.0005  # s
 
 
 class PtyError(Exception):
@@ -129,6 +138,9 @@ class EmulatedDevice:
         return self.device.path
 
     def start(self) -> Self:
+        """Serve the device; the process's GIL switch interval drops to GIL_SWITCH (see there)."""
+        if sys.getswitchinterval() > GIL_SWITCH:
+            sys.setswitchinterval(GIL_SWITCH)
         self._thread.start()
         return self
 

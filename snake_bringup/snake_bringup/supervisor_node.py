@@ -557,12 +557,14 @@ class SupervisorNode(Node):
                 self._call(self.cli_stop, Trigger.Request(), lambda r: self._report(Done(action)), "stop")
             case SafeState(mode=mode):
                 if mode == "off":
-                    self._call(
-                        self.cli_torque,
-                        SetTorqueSrv.Request(name=[], enable=False),
-                        lambda r: self._report(Done(action, r is not None and r.success, _why(r))),
-                        "torque off",
-                    )
+
+                    def torque_off(response: Any) -> None:
+                        ok = response is not None and bool(response.success)
+                        if not ok:  # the servos it names are still powered: say so where the lab looks
+                            self.get_logger().error(f"safe state: torque off failed: {_why(response)}")
+                        self._report(Done(action, ok, _why(response)))
+
+                    self._call(self.cli_torque, SetTorqueSrv.Request(name=[], enable=False), torque_off, "torque off")
                 else:
                     # hold: the stopped controller repeats its last safe goals, and the hardware's
                     # command guard turns a goal older than its timeout into position hold (docs/safety.md)

@@ -848,15 +848,38 @@ class DynamixelBus:
             raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
 
     def set_torque(self, names: Sequence[str], enable: bool) -> None:
-        """Torque Enable (addr 64) of the named joints (all when empty)."""
+        """Torque Enable (addr 64) of the named joints (all when empty).
+
+        Every servo is tried, whichever does not answer: torque off is the safe state a trial ends in,
+        and one lost reply must not leave the servos after it powered (seen in a loaded run: the first
+        servo's write failed and all 19 stayed on). Those that failed are tried again, with the
+        start-up reply slack (a service call runs between cycles, not against one), and named.
+        """
         servos = [self._servo(n) for n in names] if names else self.servos
+        port = self._need_port()
+        failed: list[tuple[Servo, BusError]] = []
         try:
             for s in servos:
                 s.torque_wanted = enable
-                self._torque(s, enable)
+                try:
+                    self._torque(s, enable)
+                except BusError as exc:
+                    failed.append((s, exc))
+            if failed:
+                port.slack_ms = STARTUP_SLACK_MS
+                again, failed = failed, []
+                for s, _ in again:
+                    try:
+                        self._torque(s, enable)
+                    except BusError as exc:
+                        failed.append((s, exc))
         except SERIAL_ERRORS as exc:
             self._drop_port()
             raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc
+        finally:
+            port.slack_ms = 0.0
+        if failed:
+            raise BusError("; ".join(str(exc) for _, exc in failed))
 
     def reboot(self, names: Iterable[str]) -> list[str]:
         """Reboot (0x08) the named servos (those with a hardware error when empty), then restore mode and goals."""

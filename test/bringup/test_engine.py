@@ -38,7 +38,7 @@ from snake_bringup.engine import (
     make_result,
     trial_id,
 )
-from snake_bringup.engine.core import END_TIMEOUT, START_BLOCK, START_RETRY
+from snake_bringup.engine.core import END_TIMEOUT, FAULT_SAFE_STATE, START_BLOCK, START_RETRY
 from snake_core.config import SnakeConfig, load_config
 
 
@@ -187,6 +187,26 @@ def test_a_hung_end_sequence_still_leaves_a_result(config: SnakeConfig) -> None:
     assert engine.poll(100.0 + END_TIMEOUT - 1) == []
     (finish,) = engine.poll(100.0 + END_TIMEOUT + 1)  # the controller never answered /controller/stop
     assert isinstance(finish, Finish) and finish.result.reason == "interrupted (SIGTERM)"
+
+
+def test_a_safe_state_that_fails_is_asked_again_then_named_in_the_result(config: SnakeConfig) -> None:
+    why = "pitch_1 (ID 1) refused a write of 0 to addr 64"
+    # failed once: asked for again, and the second call's success ends the trial as before
+    engine = running(config)
+    engine.handle(Interrupt("interrupted (SIGINT)"), 4.0)
+    (safe,) = engine.handle(Done(StopController()), 4.0)
+    assert engine.handle(Done(safe, False, why), 4.0) == [safe]
+    (finish,) = engine.handle(Done(safe), 4.0)
+    assert isinstance(finish, Finish) and finish.result.reason == "interrupted (SIGINT)"
+    # failed every time: the result names it (a fault's own code stays; without one it is safe_state)
+    engine = running(config)
+    engine.handle(Interrupt("interrupted (SIGINT)"), 4.0)
+    (safe,) = engine.handle(Done(StopController()), 4.0)
+    assert engine.handle(Done(safe, False, why), 4.0) == [safe]
+    (finish,) = engine.handle(Done(safe, False, why), 4.0)
+    assert isinstance(finish, Finish)
+    assert finish.result.reason == f"interrupted (SIGINT); safe state {safe.mode} not reached: {why}"
+    assert finish.result.fault == "interrupted" and FAULT_SAFE_STATE == "safe_state"
 
 
 def test_the_climb_is_a_stage_of_its_own(config: SnakeConfig) -> None:

@@ -37,6 +37,10 @@ START_MODES = ("settle", "climb", "none")
 # a sensor for a tick or two), and how long the whole end sequence may take before it is cut short.
 START_RETRY = 5.0  # s, wall clock
 END_TIMEOUT = 9.0  # s, wall clock: three service calls of 3 s
+# A safe state whose service failed is asked for again (torque off names the servos still powered,
+# and a second call reaches those a lost reply missed) before the result says it was not reached.
+SAFE_ATTEMPTS = 2
+FAULT_SAFE_STATE = "safe_state"
 SETUP_TIMEOUT = 60.0  # s, wall clock, for one setup step (settling, conditions) to answer
 # Before the trial begins an ERROR only holds the start (hardware that is still coming up, a servo
 # that misses a few cycles on a loaded machine); one that does not clear in this long refuses the trial.
@@ -278,6 +282,7 @@ class TrialEngine:
     _end_deadline: float = math.inf
     _errors: dict[str, Diagnostic] = field(default_factory=dict)  # statuses now at ERROR, by name
     _blocked_since: float | None = None
+    _safe_attempts: int = 0
 
     def __post_init__(self) -> None:
         s = self.setup
@@ -525,8 +530,18 @@ class TrialEngine:
                     self.stage = Stage.SAFING
                     return [SafeState(self.trial.safe_state)]
             case SafeState():
-                if self.stage is Stage.SAFING:
-                    return self._finish()
+                if self.stage is not Stage.SAFING:
+                    return []
+                self._safe_attempts += 1
+                if not ok and self._safe_attempts < SAFE_ATTEMPTS:
+                    return [action]
+                if not ok and self.ending is not None:
+                    # the robot is not in the safe state the trial ends in: the result says so
+                    self.ending = self.rules.ending = replace(
+                        self.ending, reason=f"{self.ending.reason}; safe state {action.mode} not reached: {message}"
+                    )
+                    self.fault = self.fault or FAULT_SAFE_STATE
+                return self._finish()
         return []
 
     def _finish(self) -> list[Action]:

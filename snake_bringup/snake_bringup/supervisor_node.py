@@ -70,8 +70,10 @@ from snake_ros.params import ParameterSection
 # A wall tick later than this after the previous one means the supervisor itself was starved of CPU.
 WATCH_GAP = 0.5  # s
 # The graph must show no other supervisor, commander or clock for this long before the trial begins:
-# DDS discovery of a node that was already there takes a moment.
-CONFLICT_GRACE = 1.0  # s, wall clock
+# DDS discovery of a node that was already there takes a moment. 1 s was once too short in a full
+# make test (a second supervisor saw the first only after it had begun); Fast DDS announces a
+# participant every 3 s, so a node missed at first is seen within one announcement.
+CONFLICT_GRACE = 3.0  # s, wall clock
 CONFLICT_EVERY = 0.5  # s, wall clock between graph checks
 CLOCK_LEAP = 30.0  # s of trial clock between two status ticks (0.1 s apart): only a second /clock makes that
 RECORDER_TAIL = 0.5  # s, wall clock between the trial's last status and the recorder's stop

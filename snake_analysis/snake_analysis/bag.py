@@ -294,27 +294,30 @@ _STORES_KEPT = 16
 
 def _typestore_for(connections: list[Any]) -> Any:
     """Types from the bag's embedded definitions, with the shipped ones where the bag has none or bad ones."""
-    from rosbags.interfaces import MessageDefinitionFormat
-
     key = tuple(sorted({(c.msgtype, str(c.msgdef.format), c.msgdef.data or "") for c in connections}))
     store = _STORES.get(key)
     if store is None:
         if len(_STORES) >= _STORES_KEPT:
             _STORES.pop(next(iter(_STORES)))
-        store = _STORES[key] = _build_typestore(connections, MessageDefinitionFormat)
+        store = _STORES[key] = _build_typestore(connections)
     return store
 
 
-def _build_typestore(connections: list[Any], formats: Any) -> Any:
+def _build_typestore(connections: list[Any]) -> Any:
+    from rosbags.interfaces import MessageDefinitionFormat
     from rosbags.typesys import get_types_from_idl, get_types_from_msg
 
     embedded: dict[str, Any] = {}
     for conn in connections:
         fmt, text = conn.msgdef.format, conn.msgdef.data
-        if fmt == formats.NONE or not text:
+        if fmt == MessageDefinitionFormat.NONE or not text:
             continue
         try:
-            parsed = get_types_from_msg(text, conn.msgtype) if fmt == formats.MSG else get_types_from_idl(text)
+            parsed = (
+                get_types_from_msg(text, conn.msgtype)
+                if fmt == MessageDefinitionFormat.MSG
+                else get_types_from_idl(text)
+            )
         except Exception:  # a definition rosbags cannot parse: the shipped .msg files still describe it
             continue
         embedded.update(parsed)
@@ -352,8 +355,7 @@ def read_bag(path: Path) -> BagData:
             for conn, _ts, raw in reader.messages(connections=conns):
                 msgtype, add_stamp, add_msg = sinks[conn.id]
                 msg = deserialize(raw, msgtype)
-                stamp = msg.header.stamp
-                add_stamp(float(stamp.sec) + 1e-9 * float(stamp.nanosec))  # as _stamp, inlined
+                add_stamp(_stamp(msg))
                 add_msg(msg)
     except Exception as exc:  # rosbags raises many types for a damaged file; all mean "unreadable bag"
         raise BagError(

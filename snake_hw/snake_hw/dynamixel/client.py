@@ -855,24 +855,22 @@ class DynamixelBus:
         servo's write failed and all 19 stayed on). Those that failed are tried again, with the
         start-up reply slack (a service call runs between cycles, not against one), and named.
         """
-        servos = [self._servo(n) for n in names] if names else self.servos
+        pending = [self._servo(n) for n in names] if names else list(self.servos)
         port = self._need_port()
         failed: list[tuple[Servo, BusError]] = []
         try:
-            for s in servos:
+            for s in pending:
                 s.torque_wanted = enable
-                try:
-                    self._torque(s, enable)
-                except BusError as exc:
-                    failed.append((s, exc))
-            if failed:
-                port.slack_ms = STARTUP_SLACK_MS
-                again, failed = failed, []
-                for s, _ in again:
+            for slack in (0.0, STARTUP_SLACK_MS):  # a second pass only for those that failed the first
+                port.slack_ms, failed = slack, []
+                for s in pending:
                     try:
                         self._torque(s, enable)
                     except BusError as exc:
                         failed.append((s, exc))
+                pending = [s for s, _ in failed]
+                if not pending:
+                    break
         except SERIAL_ERRORS as exc:
             self._drop_port()
             raise BusError(f"lost the Dynamixel port {self.port_name} ({exc})", FAULT_PORT_LOST) from exc

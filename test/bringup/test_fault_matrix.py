@@ -34,8 +34,12 @@ from snake_hw.emulators.dynamixel_chain import DynamixelChain
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 BIN = Path(sys.executable).parent
+STRANGER = Path(__file__).with_name("_stranger.py")
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 CFG_IDS = tuple(load_config(REPO_CONFIG).motors.pitch_ids)  # the copies change paths and domain only
+# An injection returns the moment its fault began when that is after the call (a process that must start
+# first), else None: the fault began at the call.
+Inject = Callable[["Trial"], float | None]
 SAFE_WITHIN = 3.0  # s from the injection to a safe robot, generous for a loaded machine (measured: docs/safety.md)
 HOLD_TICKS = 25  # |Goal Position - Present Position| of a held servo, ticks (0.088 deg each)
 FIGURES: dict[str, dict[str, float]] = {}
@@ -205,7 +209,7 @@ def _twin_safe(states: Any) -> str:
 
 def run_fault(
     trial: Trial,
-    inject: Callable[[Trial], None],
+    inject: Inject,
     controller: str = "P",
     reason: tuple[str, ...] = (),
     diag: str | None = None,
@@ -243,7 +247,7 @@ def _stop(trial: Trial) -> None:
 
 
 def _inject_and_judge(
-    trial: Trial, inject: Callable[[Trial], None], reason: tuple[str, ...], diag: str | None, fault: tuple[str, ...]
+    trial: Trial, inject: Inject, reason: tuple[str, ...], diag: str | None, fault: tuple[str, ...]
 ) -> dict[str, float]:
     assert trial.process is not None
     w = trial.watcher
@@ -259,7 +263,10 @@ def _inject_and_judge(
     # the twin's own clock at the injection: a frozen controller freezes the lockstep twin's time too,
     # so its hold comes 100 ms of twin time later, however long that takes on the wall clock
     sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
-    inject(trial)
+    began = inject(trial)
+    if began is not None:
+        t_fault = began
+        sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
     # safe state, watched from the injection on
     ids = list(CFG_IDS)
     safe_at = None
@@ -314,7 +321,7 @@ def twin(tmp_path: Path, watcher: Watcher) -> Trial:
     return Trial(tmp_path, "sim", _config(tmp_path, None, None), tmp_path / "runs", watcher)
 
 
-def _kill(executable: str) -> Callable[[Trial], None]:
+def _kill(executable: str) -> Inject:
     def inject(t: Trial) -> None:
         os.kill(t.pid_of(executable), signal.SIGKILL)
 
@@ -337,22 +344,20 @@ def _stale_controller(t: Trial) -> None:
     t.cleanups.append(resume)
 
 
-def _foreign_publisher(t: Trial) -> None:
-    from snake_msgs.msg import MotorCommand
-    from snake_ros import topics
+def _stranger(what: str) -> Inject:
+    """Publish ``what`` (motor_commands or clock) from a process of its own (_stranger.py says why)."""
 
-    node = t.watcher.node
-    pub = node.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
-    stop = threading.Event()
+    def inject(t: Trial) -> float:
+        p = subprocess.Popen(
+            [sys.executable, str(STRANGER), what], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        t.extra.append(p)
+        assert p.stdout is not None
+        line = p.stdout.readline()  # "publishing" once its writer exists, as it sends the first message
+        assert line.startswith("publishing"), line + p.communicate(timeout=30)[0][-1500:]
+        return time.monotonic()
 
-    def spam() -> None:
-        while not stop.is_set():
-            pub.publish(MotorCommand(name=["pitch_3"], mode=[0], goal=[1.5]))
-            time.sleep(0.02)
-
-    thread = threading.Thread(target=spam, daemon=True)
-    thread.start()
-    t.cleanups.append(stop.set)
+    return inject
 
 
 def _second_supervisor(t: Trial) -> None:
@@ -374,28 +379,7 @@ def _second_bus_node(t: Trial) -> None:
     t.cleanups.append(lambda: p.wait(timeout=30))
 
 
-def _second_clock(t: Trial) -> None:
-    from rosgraph_msgs.msg import Clock
-
-    from snake_ros import topics
-
-    pub = t.watcher.node.create_publisher(Clock, topics.CLOCK, 10)
-    stop = threading.Event()
-
-    def tick() -> None:
-        sec = 1000
-        while not stop.is_set():
-            msg = Clock()
-            msg.clock.sec = sec
-            pub.publish(msg)
-            sec += 1
-            time.sleep(0.05)
-
-    threading.Thread(target=tick, daemon=True).start()
-    t.cleanups.append(stop.set)
-
-
-def _silence(*ids: int) -> Callable[[Trial], None]:
+def _silence(*ids: int) -> Inject:
     def inject(t: Trial) -> None:
         assert t.chain is not None
         for sid in ids:
@@ -432,7 +416,7 @@ def _case(
 # fault -> (injection, what result.json and /diagnostics must say). Where two parts of the stack catch a
 # fault (a second supervisor: the supervisor by /trial_status, the bus node by /motor_commands), the
 # result names the first; /diagnostics must carry the hardware side's code in any case.
-ROBOT_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
+ROBOT_CASES: dict[str, tuple[Inject, dict[str, Any]]] = {
     "kill_bus": (_kill("dynamixel_bus_node"), _case("dynamixel_bus", "node_lost")),
     "kill_bridge": (_kill("fsr_imu_bridge_node"), _case("fsr_imu_bridge", "node_lost")),
     "kill_controller": (
@@ -465,11 +449,11 @@ ROBOT_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
     ),
     # the second node's start-up and its last words (up to 12 s, docs/safety.md) fit in the trial
     "second_bus_node": (_second_bus_node, _case("dynamixel_bus", "port_busy", "port_busy", max_duration=40.0)),
-    "foreign_publisher": (_foreign_publisher, _case("foreign", "foreign_commander", "foreign_commander")),
-    "second_clock": (_second_clock, _case("/clock", "second_clock")),
+    "foreign_publisher": (_stranger("motor_commands"), _case("foreign", "foreign_commander", "foreign_commander")),
+    "second_clock": (_stranger("clock"), _case("/clock", "second_clock")),
 }
 
-TWIN_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
+TWIN_CASES: dict[str, tuple[Inject, dict[str, Any]]] = {
     "kill_mock": (_kill("mock_hardware_node"), _case("mock_hardware", "node_lost")),
     "kill_controller": (
         _kill("controller_node"),
@@ -490,8 +474,8 @@ TWIN_CASES: dict[str, tuple[Callable[[Trial], None], dict[str, Any]]] = {
             ("second trial supervisor", "2 nodes named /trial_supervisor"), ("second_supervisor", "foreign_commander")
         ),
     ),
-    "foreign_publisher": (_foreign_publisher, _case("foreign", "foreign_commander", "foreign_commander")),
-    "second_clock": (_second_clock, _case("/clock", "second_clock")),
+    "foreign_publisher": (_stranger("motor_commands"), _case("foreign", "foreign_commander", "foreign_commander")),
+    "second_clock": (_stranger("clock"), _case("/clock", "second_clock")),
 }
 
 

@@ -13,6 +13,7 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -82,9 +83,15 @@ def test_robot_trial_against_emulators_holds_at_the_end(
         assert "/wheel_tracking" not in topics  # no camera on the robot
         states = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages() if c.topic == "/motor_states"]
     assert len(states) > 60  # 31 Hz for more than 3 s
-    assert all(states[-1].valid) and len(states[-1].name) == 19
-    # safe state "hold" (config): every pitch servo still has torque when the trial is over
+    assert len(states[-1].name) == 19
+    # the bus read every servo to the end: none went unread for silent_after, the bus's own rule for a silent
+    # servo (one cycle of the emulated chain can come late on a loaded machine: CI once saw only pitch_1 in
+    # the very last reading, after a Fast Sync Read reply came too late and its Sync Read fallback too)
     cfg = load_config(config_dir)
+    end = _stamp(states[-1])
+    recent = [m for m in states if _stamp(m) >= end - cfg.motors.silent_after]
+    assert all(any(m.valid[i] for m in recent) for i in range(19)), [list(m.valid) for m in recent]
+    # safe state "hold" (config): every pitch servo still has torque when the trial is over
     assert all(chain.servo(i).torque for i in cfg.motors.pitch_ids)
 
 
@@ -98,3 +105,7 @@ def test_robot_trial_torque_off_at_the_end_when_configured(
     assert run.returncode == 0, run.stdout + run.stderr
     cfg = load_config(config_dir)
     assert not any(chain.servo(i).torque for i in cfg.motors.pitch_ids)
+
+
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec) + float(msg.header.stamp.nanosec) * 1e-9

@@ -203,6 +203,12 @@ class DynamixelChain(EmulatedDevice):
         self.device.write(data)
 
     def _status(self, s: EmulatedServo, error: int, params: bytes = b"") -> None:
+        packet = self._status_now(s, error, params)
+        if packet:
+            self._send(packet)
+
+    def _status_now(self, s: EmulatedServo, error: int, params: bytes = b"") -> bytes:
+        """The status packet to send at once; b'' when this servo's reply is due late (sent by a timer)."""
         packet = bytearray(encode_status(s.id, error | s.error_byte(), params))
         if s.bad_crc:
             packet[-1] ^= 0x5A
@@ -211,8 +217,8 @@ class DynamixelChain(EmulatedDevice):
             timer = threading.Timer(s.late_by, self._send_late, (bytes(packet),))
             timer.daemon = True
             timer.start()
-            return
-        self._send(bytes(packet))
+            return b""
+        return bytes(packet)
 
     def _send_late(self, data: bytes) -> None:
         with self.lock, contextlib.suppress(PtyError):
@@ -285,10 +291,15 @@ class DynamixelChain(EmulatedDevice):
             return
         ids = [i for i in rest if i in self.servos]
         if p.instruction == INST_SYNC_READ:
-            for sid in ids:
-                s = self.servos[sid]
-                if self._alive(s, now):
-                    self._status(s, 0, bytes(s.table[address : address + length]))
+            # the servos answer back to back on the wire: one write, so this thread cannot be preempted
+            # between two replies for longer than the bus node waits for the next one
+            replies = b"".join(
+                self._status_now(s, 0, bytes(s.table[address : address + length]))
+                for s in (self.servos[sid] for sid in ids)
+                if self._alive(s, now)
+            )
+            if replies:
+                self._send(replies)
             return
         entries = []
         for sid in ids:

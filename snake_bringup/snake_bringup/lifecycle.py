@@ -26,6 +26,11 @@ LABELS = {
 CALL_TIMEOUT = 30.0  # s of wall time for one transition (a bus node's configure opens and pings: ~15 s at most)
 UNMANAGED_GRACE = 5.0  # s of wall time an unmanaged node may take to become active before the refusal
 ASK_EVERY = 0.5  # s of wall time between state queries while a node is not active
+# A service's answer is lost when the client's reply reader has not been matched yet: rmw_fastrtps waits for
+# it, then drops the answer ("failed to send response (timeout)" in the node's log; a loaded CI run lost a
+# bus node's get_state answer and refused the trial after 30 s). An unanswered state query is sent again
+# this often, and a transition whose answer is late is followed by state queries, which see it done.
+ASK_AGAIN = 2.0  # s of wall time
 
 
 @dataclass
@@ -37,6 +42,8 @@ class _Managed:
     busy: str = ""  # the call in flight: "get", "configure" or "activate"
     busy_since: float = 0.0
     asked: float = -1e9
+    from_state: int | None = None  # the state a transition in flight started from
+    calls: int = 0  # transitions sent; an answer to one that a state query has already seen done is ignored
     not_active_since: float | None = None
 
 
@@ -78,9 +85,13 @@ class HardwareLifecycle:
         return not waiting, waiting, ""
 
     def _step(self, m: _Managed, now: float) -> str:
+        if m.busy and m.busy != "get" and m.state is not None and m.state != m.from_state:
+            m.busy = ""  # the transition's answer was lost, and a state query has seen it done
         if m.busy:
             if now - m.busy_since > CALL_TIMEOUT:
                 self.refusal = f"{m.name}: no answer to {m.busy} in {CALL_TIMEOUT:.0f} s"
+            elif now - m.asked >= ASK_AGAIN:
+                self._query(m, now)
             return f"waiting for {m.name} to {m.busy}" if m.busy != "get" else f"asking {m.name} for its state"
         if not m.get.service_is_ready():
             return f"waiting for {m.name} (a lifecycle node: /{m.name}/get_state)"
@@ -105,13 +116,20 @@ class HardwareLifecycle:
         return f"{m.name}: {NEXT[m.state][0]}"
 
     def _ask(self, m: _Managed, now: float) -> None:
-        m.busy, m.busy_since, m.asked = "get", now, now
+        m.busy, m.busy_since = "get", now
+        self._query(m, now)
+
+    def _query(self, m: _Managed, now: float) -> None:
+        """Ask the node's state; the answer (of this query or of an earlier one) sets ``m.state``."""
+        m.asked = now
 
         def done(future: Any) -> None:
-            m.busy = ""
             response = future.result()
-            if response is not None:
-                m.state = int(response.current_state.id)
+            if response is None:
+                return
+            m.state = int(response.current_state.id)
+            if m.busy == "get":
+                m.busy = ""
 
         m.get.call_async(GetState.Request()).add_done_callback(done)
 
@@ -119,11 +137,15 @@ class HardwareLifecycle:
         verb, transition = NEXT[m.state]  # type: ignore[index]
         if not m.change.service_is_ready():
             return
-        m.busy, m.busy_since = verb, now
+        m.busy, m.busy_since, m.asked, m.from_state = verb, now, now, m.state
+        m.calls += 1
+        call = m.calls
         self.log.append(f"{m.name}: {verb}")
         self.node.get_logger().info(f"lifecycle: {verb} /{m.name}")
 
         def done(future: Any) -> None:
+            if m.busy != verb or m.calls != call:
+                return  # a state query saw this transition done, and the manager has moved on
             m.busy = ""
             response = future.result()
             if response is None or not response.success:

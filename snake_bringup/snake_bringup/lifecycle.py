@@ -16,6 +16,11 @@ NEXT = {
     State.PRIMARY_STATE_UNCONFIGURED: ("configure", Transition.TRANSITION_CONFIGURE),
     State.PRIMARY_STATE_INACTIVE: ("activate", Transition.TRANSITION_ACTIVATE),
 }
+# The primary state each of those transitions ends in when it succeeds.
+GOAL = {
+    State.PRIMARY_STATE_UNCONFIGURED: State.PRIMARY_STATE_INACTIVE,
+    State.PRIMARY_STATE_INACTIVE: State.PRIMARY_STATE_ACTIVE,
+}
 LABELS = {
     State.PRIMARY_STATE_UNKNOWN: "unknown",
     State.PRIMARY_STATE_UNCONFIGURED: "unconfigured",
@@ -42,7 +47,7 @@ class _Managed:
     busy: str = ""  # the call in flight: "get", "configure" or "activate"
     busy_since: float = 0.0
     asked: float = -1e9
-    from_state: int | None = None  # the state a transition in flight started from
+    goal: int | None = None  # the state a transition in flight ends in
     calls: int = 0  # transitions sent; an answer to one that a state query has already seen done is ignored
     not_active_since: float | None = None
 
@@ -85,7 +90,7 @@ class HardwareLifecycle:
         return not waiting, waiting, ""
 
     def _step(self, m: _Managed, now: float) -> str:
-        if m.busy and m.busy != "get" and m.state is not None and m.state != m.from_state:
+        if m.busy and m.busy != "get" and m.state == m.goal:
             m.busy = ""  # the transition's answer was lost, and a state query has seen it done
         if m.busy:
             if now - m.busy_since > CALL_TIMEOUT:
@@ -137,7 +142,7 @@ class HardwareLifecycle:
         verb, transition = NEXT[m.state]  # type: ignore[index]
         if not m.change.service_is_ready():
             return
-        m.busy, m.busy_since, m.asked, m.from_state = verb, now, now, m.state
+        m.busy, m.busy_since, m.asked, m.goal = verb, now, now, GOAL[m.state]  # type: ignore[index]
         m.calls += 1
         call = m.calls
         self.log.append(f"{m.name}: {verb}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -260,13 +261,16 @@ def _inject_and_judge(
     assert w.status is not None and w.status.phase == 3, "trial never reached RUNNING"
     time.sleep(0.5)
     t_fault = time.monotonic()
+
     # the twin's own clock at the injection: a frozen controller freezes the lockstep twin's time too,
     # so its hold comes 100 ms of twin time later, however long that takes on the wall clock
-    sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
+    def twin_time() -> float | None:
+        return _stamp(w.states) if trial.chain is None and w.states is not None else None
+
+    sim_fault = twin_time()
     began = inject(trial)
     if began is not None:
-        t_fault = began
-        sim_fault = _stamp(w.states) if trial.chain is None and w.states is not None else None
+        t_fault, sim_fault = began, twin_time()
     # safe state, watched from the injection on
     ids = list(CFG_IDS)
     safe_at = None
@@ -353,8 +357,13 @@ def _stranger(what: str) -> Inject:
         )
         t.extra.append(p)
         assert p.stdout is not None
-        line = p.stdout.readline()  # "publishing" once its writer exists, as it sends the first message
-        assert line.startswith("publishing"), line + p.communicate(timeout=30)[0][-1500:]
+        # "publishing" once its writer exists, as it sends the first message; a stranger that never gets
+        # there fails the test in 60 s instead of hanging it
+        ready, _, _ = select.select([p.stdout], [], [], 60.0)
+        line = p.stdout.readline() if ready else ""
+        if not line.startswith("publishing"):
+            p.kill()
+            raise AssertionError(line + p.communicate(timeout=30)[0][-1500:])
         return time.monotonic()
 
     return inject

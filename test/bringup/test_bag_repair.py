@@ -227,6 +227,45 @@ def test_a_message_index_flipped_into_a_message_is_damage_not_a_message(tmp_path
     assert messages_of(report.output or mcap) == layout.all_messages  # every chunk intact, nothing invented
 
 
+@pytest.mark.parametrize("flipped", [0x07, 0x02, 0x0E, 0x04, 0x16])
+def test_a_chunk_whose_opcode_flipped_is_damage_and_its_indexed_content_is_kept(flipped: int, tmp_path: Path) -> None:
+    """One bit of a chunk's opcode (0x06): the scan reports the damage and the chunk index recovers the chunk.
+
+    Seen in CI: 0x06 became a record the walk skips, the scan called the file complete and counted
+    25 messages fewer than the mcap library reads through the chunk index.
+    """
+    bag = synthetic_bag(tmp_path / "bag", "zstd")
+    mcap = next(bag.glob("*.mcap"))
+    layout = layout_of(mcap)
+    start = layout.chunks[4][0]
+    data = bytearray(layout.mcap)
+    data[start] = flipped
+    mcap.write_bytes(bytes(data))
+    found = scan(mcap)
+    assert not found.complete and f"first at byte {start}" in found.error
+    assert found.message_count == sum(layout.all_messages.values())  # the CRC-checked index names the chunk
+    report = repair(bag)
+    assert report.output is not None and report.damaged_bytes == 1
+    assert messages_of(report.output) == layout.all_messages
+    assert report.message_count == sum(layout.all_messages.values())
+
+
+def test_a_chunk_whose_opcode_flipped_in_a_killed_file_is_reported_lost(tmp_path: Path) -> None:
+    """With no summary nothing names the chunk: its messages are gone, and the scan says where."""
+    bag = synthetic_bag(tmp_path / "bag", "zstd")
+    mcap = next(bag.glob("*.mcap"))
+    layout = layout_of(mcap)
+    start, _, victim = layout.chunks[4]
+    data = bytearray(layout.mcap[: layout.chunks[-1][1]])
+    data[start] = 0x07
+    mcap.write_bytes(bytes(data))
+    found = scan(mcap)
+    assert not found.complete and f"first at byte {start}" in found.error
+    report = repair(bag)
+    assert messages_of(report.output or mcap) == layout.all_messages - victim
+    assert report.message_count == sum((layout.all_messages - victim).values())
+
+
 def test_a_flip_in_the_chunk_holding_the_channels_keeps_the_later_chunks(trial_bag: Path, tmp_path: Path) -> None:
     """The first chunk defines every channel; with it and the summary gone, metadata.yaml names the channels."""
     mcap = next(trial_bag.glob("*.mcap"))

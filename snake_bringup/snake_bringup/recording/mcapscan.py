@@ -15,7 +15,10 @@ MAGIC = b"\x89MCAP0\r\n"
 
 # Record opcodes of the MCAP specification (mcap.dev/spec, "Records").
 HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-METADATA, DATA_END = 0x0C, 0x0F
+MESSAGE_INDEX, CHUNK_INDEX, ATTACHMENT, ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
+STATISTICS, METADATA, METADATA_INDEX, SUMMARY_OFFSET, DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
+# Records a writer puts only in the summary section (MCAP spec, "Summary Section").
+SUMMARY_ONLY = frozenset((CHUNK_INDEX, ATTACHMENT_INDEX, STATISTICS, METADATA_INDEX, SUMMARY_OFFSET))
 KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 CHUNK_FIXED = 8 + 8 + 8 + 4 + 4 + 8  # start, end, uncompressed size, crc, compression length, records length
 FOOTER_LENGTH = 8 + 8 + 4
@@ -229,10 +232,14 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
 
 
 def _chunk(
-    buf: bytes, pos: int, size: int, require_crc: bool = False
+    buf: bytes, pos: int, size: int, require_crc: bool = False, any_opcode: bool = False
 ) -> tuple[ChunkSpan, list[SchemaRec], list[ChannelRec]]:
-    """Validate the candidate chunk at pos: framing, compression, CRC (when present, or required), every record."""
-    if pos + 9 + CHUNK_FIXED > size or buf[pos] != CHUNK:
+    """Validate the candidate chunk at pos: framing, compression, CRC (when present, or required), every record.
+
+    any_opcode accepts a damaged opcode byte (the caller knows from a CRC-checked chunk index that a
+    chunk starts here).
+    """
+    if pos + 9 + CHUNK_FIXED > size or (buf[pos] != CHUNK and not any_opcode):
         raise _BadError("no room for a chunk")
     (length,) = struct.unpack_from("<Q", buf, pos + 1)
     stop = pos + 9 + length
@@ -323,7 +330,59 @@ def _footer(buf: bytes, size: int) -> tuple[int, int, int] | None:
     return (summary_start, at, 0)
 
 
-def _walk_gap(buf: bytes, start: int, end: int, out: Scan, summary: tuple[int, int] | None) -> None:
+def _check_framing(op: int, at: int, c: _Cursor, summary_start: int | None) -> None:
+    """Records the scanner keeps nothing of must still parse, and lie where a writer puts them.
+
+    Without this, one flipped bit in a chunk's opcode (0x06 to 0x07, 0x02 or 0x0E) made the whole
+    chunk read as a record that is skipped, and the file as undamaged (seen in CI: 25 messages
+    missing from a scan that called the file complete).
+    """
+    if op == HEADER:
+        if at != len(MAGIC):
+            raise _BadError("a header record after the start of the file")
+        c.string(), c.string()
+    elif op == FOOTER:
+        raise _BadError("a footer record before the end of the file")
+    elif op in SUMMARY_ONLY and (summary_start is None or at < summary_start):
+        raise _BadError(f"summary record {op:#x} in the data section")
+    elif op == MESSAGE_INDEX:
+        c.u16()
+        entries = c.u32()
+        if entries % 16:  # (log time, offset) pairs
+            raise _BadError("message index entries")
+        c.take(entries)
+    elif op == CHUNK_INDEX:
+        c.u64(), c.u64(), c.u64(), c.u64()
+        c.take(c.u32())  # message index offsets
+        c.u64()
+        c.string()
+        c.u64(), c.u64()
+    elif op == ATTACHMENT:
+        c.u64(), c.u64(), c.string(), c.string()
+        c.take(c.u64())
+        c.u32()
+    elif op == ATTACHMENT_INDEX:
+        c.u64(), c.u64(), c.u64(), c.u64(), c.u64(), c.string(), c.string()
+    elif op == STATISTICS:
+        c.u64(), c.u16(), c.u32(), c.u32(), c.u32(), c.u32(), c.u64(), c.u64()
+        counts = c.u32()
+        if counts % 10:  # (channel id, count) pairs
+            raise _BadError("statistics channel counts")
+        c.take(counts)
+    elif op == METADATA_INDEX:
+        c.u64(), c.u64(), c.string()
+    elif op == SUMMARY_OFFSET:
+        c.fixed("<B", 1), c.u64(), c.u64()
+    elif op == DATA_END:
+        c.u32()
+    else:
+        return
+    c.done()
+
+
+def _walk_gap(
+    buf: bytes, start: int, end: int, out: Scan, summary: tuple[int, int] | None, summary_start: int | None
+) -> None:
     """Read the records between two accepted chunks; where the framing breaks, the rest of the gap is damage."""
     pos = start
     try:
@@ -342,9 +401,60 @@ def _walk_gap(buf: bytes, start: int, end: int, out: Scan, summary: tuple[int, i
                 out.loose_messages.append((at, _message(c)))
             elif op == METADATA:
                 out.metadata.append(_metadata(c))
+            else:
+                _check_framing(op, at, c, summary_start)
             pos = c.end
     except _BadError:
         out.damaged.append((pos, end))
+
+
+def _chunk_index(c: _Cursor) -> tuple[int, int]:
+    """(chunk start offset, chunk length) of a chunk index record."""
+    c.u64(), c.u64()
+    return c.u64(), c.u64()
+
+
+def _recover_indexed_chunks(buf: bytes, size: int, out: Scan, summary: tuple[int, int]) -> None:
+    """Chunks a CRC-checked summary names but the opcode search missed: a damaged opcode byte.
+
+    The chunk's own CRC still checks its content, so its messages are kept; the opcode byte is
+    damage (other readers walk the file by opcode), so the file is not complete.
+    """
+    accepted = {chunk.start: chunk.end for chunk in out.chunks}
+    try:
+        named = [_chunk_index(c) for op, _, c in _records(buf, summary[0], summary[1]) if op == CHUNK_INDEX]
+    except _BadError:
+        return
+    for start, length in named:
+        if start in accepted or start + length > summary[0]:
+            continue
+        if any(s < start + length and start < e for s, e in accepted.items()):
+            continue
+        try:
+            span, schemas, channels = _chunk(buf, start, size, require_crc=True, any_opcode=True)
+        except _BadError:
+            continue  # the walk between accepted chunks reports it
+        if span.end != start + length:
+            continue
+        out.chunks.append(span)
+        accepted[span.start] = span.end
+        for sc in schemas:
+            out.schemas.setdefault(sc.id, sc)
+        for ch in channels:
+            out.channels.setdefault(ch.id, ch)
+        out.damaged.append((start, start + 1))
+    out.chunks.sort(key=lambda chunk: chunk.start)
+
+
+def _merge(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Sorted byte ranges with overlaps joined, so no damaged byte counts twice."""
+    merged: list[tuple[int, int]] = []
+    for s, e in sorted(ranges):
+        if merged and s <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], e))
+        else:
+            merged.append((s, e))
+    return merged
 
 
 def _distrust_loose_messages(out: Scan) -> None:
@@ -369,20 +479,23 @@ def scan_bytes(buf: bytes, path: Path | str = "") -> Scan:
     out.footer_ok = footer is not None
     out.summary_trusted = footer is not None and footer[0] > 0 and footer[2] == 1
     _find_chunks(buf, size, out)
+    summary = (footer[0], footer[1]) if out.summary_trusted and footer is not None else None
+    if summary is not None:
+        _recover_indexed_chunks(buf, size, out, summary)
     body_end = footer[1] if footer is not None else size
     edges = [len(MAGIC) if out.magic_ok else 0]
     for chunk in out.chunks:
         edges += [chunk.start, chunk.end]
     edges.append(body_end)
-    summary = (footer[0], footer[1]) if out.summary_trusted and footer is not None else None
+    summary_start = footer[0] if footer is not None and footer[0] > 0 else None
     for gap_start, gap_end in zip(edges[::2], edges[1::2], strict=True):
         if gap_end > gap_start:
-            _walk_gap(buf, gap_start, gap_end, out, summary)
+            _walk_gap(buf, gap_start, gap_end, out, summary, summary_start)
     if out.chunks and out.loose_messages:
         _distrust_loose_messages(out)
     if footer is not None and footer[0] > 0 and footer[2] < 0:
         out.damaged.append((footer[0], footer[1]))  # the summary fails its CRC: its definitions are not trusted
-    out.damaged.sort()
+    out.damaged = _merge(out.damaged)
     return out
 
 

@@ -27,6 +27,7 @@ from mcap.stream_reader import breakup_chunk
 
 from snake_bringup.recording.baginfo import METADATA_FILE, read_info
 from snake_bringup.recording.bagwriter import BagOptions, BagWriter
+from snake_bringup.recording.mcapscan import MAGIC, scan_bytes
 from snake_bringup.recording.repair import ORIGINAL_METADATA, RepairError, repair, scan
 
 Key = tuple[str, int, int, int, bytes]  # topic, log time, publish time, sequence, data
@@ -248,6 +249,26 @@ def test_a_chunk_whose_opcode_flipped_is_damage_and_its_indexed_content_is_kept(
     assert report.output is not None and report.damaged_bytes == 1
     assert messages_of(report.output) == layout.all_messages
     assert report.message_count == sum(layout.all_messages.values())
+
+
+def test_every_bit_of_every_opcode_flipped_is_reported_as_damage(tmp_path: Path) -> None:
+    """No one-bit change of any record's opcode leaves a file that the scan calls complete."""
+    bag = synthetic_bag(tmp_path / "bag", "zstd", n=400)
+    data = next(bag.glob("*.mcap")).read_bytes()
+    assert scan_bytes(data).complete
+    starts, pos = [], len(MAGIC)
+    while pos < len(data) - len(MAGIC):
+        starts.append(pos)
+        pos += 9 + int.from_bytes(data[pos + 1 : pos + 9], "little")
+    assert len(starts) > 20
+    missed = []
+    for at in starts:
+        for bit in range(8):
+            buf = bytearray(data)
+            buf[at] ^= 1 << bit
+            if scan_bytes(bytes(buf)).complete:
+                missed.append((at, data[at], buf[at]))
+    assert not missed
 
 
 def test_a_chunk_whose_opcode_flipped_in_a_killed_file_is_reported_lost(tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -68,19 +69,34 @@ def with_mcap(messages: list[Message], schemas: dict[str, tuple[str, bytes]], pa
     return time.perf_counter() - start
 
 
+def _timed(fn: Callable[[], float]) -> tuple[float, float]:
+    """(wall s, CPU s of this process) of one call."""
+    cpu = time.process_time()
+    wall = fn()
+    return wall, time.process_time() - cpu
+
+
 def run(args: argparse.Namespace) -> Figures:
-    repeats = 1 if args.quick else 5
+    # 9 interleaved repeats: one write of a trial's messages takes ~0.3 s, and on this VM an fsync
+    # alone can take tens of ms, so 5 repeats left the median to noise (0.69 to 1.35 in three runs)
+    repeats = 1 if args.quick else 9
     with tempfile.TemporaryDirectory(prefix="bench_bagwriter_") as tmp:
         out = Path(tmp)
         messages, schemas, _ = trial_messages(out / "trial", 20.0 if args.quick else 0.0)
         ours, theirs = [], []
         for n in range(repeats):  # interleaved: both see the same load
-            ours.append(with_bagwriter(messages, schemas, out / f"ours{n}"))
-            theirs.append(with_mcap(messages, schemas, out / f"mcap{n}.mcap"))
-    value = len(messages) / statistics.median(ours)
-    floor = len(messages) / statistics.median(theirs)
+            ours.append(_timed(lambda n=n: with_bagwriter(messages, schemas, out / f"ours{n}")))  # type: ignore[misc]
+            theirs.append(_timed(lambda n=n: with_mcap(messages, schemas, out / f"mcap{n}.mcap")))  # type: ignore[misc]
+    value = len(messages) / statistics.median(w for w, _ in ours)
+    floor = len(messages) / statistics.median(w for w, _ in theirs)
+    value_cpu = len(messages) / statistics.median(c for _, c in ours)
+    floor_cpu = len(messages) / statistics.median(c for _, c in theirs)
     return {
         "bagwriter.trial_mix.msgs_per_s": figure(value, "msg/s", "ratio >= 0.9", floor=floor, ratio=value / floor),
+        # the same on this process's CPU time: the machine's other load taken out (the fsyncs' wait too)
+        "bagwriter.trial_mix.msgs_per_cpu_s": figure(
+            value_cpu, "msg/s", "", floor=floor_cpu, ratio=value_cpu / floor_cpu
+        ),
         "bagwriter.trial_mix.messages": figure(len(messages), "messages"),
     }
 

@@ -47,6 +47,7 @@ from snake_bringup.engine import (
     trial_id,
 )
 from snake_bringup.lifecycle import HardwareLifecycle
+from snake_bringup.liveness import STREAMS, silent_stream
 from snake_controllers.params import RULES
 from snake_core.config import CASE_NAMES, ConfigError, load_config
 from snake_core.config.trial import TrialConfig
@@ -142,6 +143,7 @@ class SupervisorNode(Node):
         self.tracking: WheelTracking | None = None
         self.status: ControllerStatus | None = None
         self.last_seen: dict[str, float] = {}
+        self.last_stamp: dict[str, float] = {}  # the stamp of each stream's last message (node clock)
         self._pending: set[str] = set()
         self._running_since = float("inf")
         self._last_watch = time.monotonic()
@@ -204,6 +206,9 @@ class SupervisorNode(Node):
         def callback(msg: Any) -> None:
             setattr(self, name, msg)
             self.last_seen[name] = time.monotonic()
+            header = getattr(msg, "header", None)
+            if header is not None:
+                self.last_stamp[name] = header.stamp.sec + header.stamp.nanosec * 1e-9
 
         return callback
 
@@ -484,14 +489,11 @@ class SupervisorNode(Node):
         self._last_watch = now
         if now < self._watch_from or self.engine.stage.name != "RUNNING":
             return
-        silent = now - self.trial.liveness_timeout
-        # the controller first: when both are silent on the twin, the twin is waiting for the controller
-        for name, what in (("status", "controller status came"), ("motor", "motor states came")):
-            # a stream not yet heard from counts from the trial's start, not from the epoch
-            if self.last_seen.get(name, self._running_since) < silent:
-                why = f"no {what} for {self.trial.liveness_timeout:.1f} s (node stopped?)"
-                self.execute(self.engine.handle(NodeLost(why), self.now()))
-                return
+        timeout = self.trial.liveness_timeout
+        name = silent_stream(self.last_seen, self.last_stamp, self._running_since, now, timeout, WATCH_GAP)
+        if name is not None:
+            what = dict(STREAMS)[name]
+            self.execute(self.engine.handle(NodeLost(f"no {what} for {timeout:.1f} s (node stopped?)"), self.now()))
 
     # ---- the engine's actions ---------------------------------------------------------------------
 

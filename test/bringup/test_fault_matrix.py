@@ -29,8 +29,7 @@ import pytest
 
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.emulators.arduino import ArduinoBoard
-from snake_hw.emulators.dynamixel_chain import DynamixelChain
+from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -116,8 +115,7 @@ class Trial:
     config_dir: Path
     out: Path
     watcher: Watcher
-    chain: DynamixelChain | None = None
-    board: ArduinoBoard | None = None
+    devices: EmulatorHost | None = None  # the emulated chain and board, in a process of their own
     process: subprocess.Popen[str] | None = None
     extra: list[subprocess.Popen[str]] = field(default_factory=list)
     cleanups: list[Callable[[], None]] = field(default_factory=list)
@@ -143,20 +141,23 @@ class Trial:
         return p
 
 
-def _config(tmp: Path, chain: DynamixelChain | None, board: ArduinoBoard | None) -> Path:
+def _config(tmp: Path, chain: Path | None, board: Path | None) -> Path:
     config_dir = tmp / "config"
     shutil.copytree(REPO_CONFIG, config_dir)
     hardware = config_dir / "hardware.yaml"
     text = hardware.read_text().replace("domain_id: 57", f"domain_id: {os.environ['ROS_DOMAIN_ID']}")
     if chain is not None and board is not None:
-        text = text.replace("/dev/ttyUSB0", str(chain.path)).replace("/dev/ttyACM0", str(board.path))
-        # The emulated chain answers from a thread of this test process, which also spins the watcher
-        # node: on a loaded machine it can go unanswered for a few hundred ms, which a servo on the
-        # robot's bus never does. The silent-servo rows then take 1 s to be named, not 0.25 s, and the
-        # whole chain is lost after 1 s of silence, not 0.5 s (a CI run starved it 0.5 s while a second
-        # bus node started).
-        text = text.replace("silent_after: 250 ms", "silent_after: 1 s").replace(
-            "lost_after: 500 ms", "lost_after: 1 s"
+        text = text.replace("/dev/ttyUSB0", str(chain)).replace("/dev/ttyACM0", str(board))
+        # The emulated chain answers from a process of its own (EmulatorHost), but on a loaded machine
+        # a process can still go unscheduled for a few hundred ms, which a servo on the robot's bus
+        # never does. The silent-servo rows then take 1 s to be named, not 0.25 s, and the whole chain
+        # is lost after 1 s of silence, not 0.5 s (a CI run starved it 0.5 s while a second bus node
+        # started, when the chain was still a thread of the test process).
+        # The same for the bridge's silent board (stale_after), whose row a loaded run here lost to a 0.9 s gap.
+        text = (
+            text.replace("silent_after: 250 ms", "silent_after: 1 s")
+            .replace("lost_after: 500 ms", "lost_after: 1 s")
+            .replace("stale_after: 500 ms", "stale_after: 1 s")
         )
     hardware.write_text(text)
     return config_dir
@@ -171,10 +172,10 @@ def watcher(ros_context: Any) -> Iterator[Watcher]:
         w.close()
 
 
-def _servos_safe(chain: DynamixelChain, ids: list[int]) -> str:
+def _servos_safe(devices: EmulatorHost, ids: list[int]) -> str:
     """'' when every pitch servo is safe, else why not (the first that is not)."""
-    for sid in ids:
-        s = chain.servo(sid)
+    for s in devices.servos(ids):
+        sid = s.id
         watchdog = s.table[ct.BUS_WATCHDOG]
         if not s.torque:
             continue
@@ -265,7 +266,7 @@ def _inject_and_judge(
     # the twin's own clock at the injection: a frozen controller freezes the lockstep twin's time too,
     # so its hold comes 100 ms of twin time later, however long that takes on the wall clock
     def twin_time() -> float | None:
-        return _stamp(w.states) if trial.chain is None and w.states is not None else None
+        return _stamp(w.states) if trial.devices is None and w.states is not None else None
 
     sim_fault = twin_time()
     began = inject(trial)
@@ -277,7 +278,7 @@ def _inject_and_judge(
     why = ""
     while time.monotonic() < t_fault + SAFE_WITHIN + 30.0:
         states = w.states
-        why = _servos_safe(trial.chain, ids) if trial.chain is not None else _twin_safe(states)
+        why = _servos_safe(trial.devices, ids) if trial.devices is not None else _twin_safe(states)
         if not why:
             safe_at = time.monotonic()
             if sim_fault is not None:  # judged on the twin's clock (see above)
@@ -301,23 +302,21 @@ def _inject_and_judge(
     assert safe_at is not None and safe_at - t_fault <= SAFE_WITHIN, why
     figures["safe_after_s"] = safe_at - t_fault
     # still safe once everything stopped: the watchdog armed (or tripped) on every servo with torque
-    if trial.chain is not None:
-        assert not _servos_safe(trial.chain, ids), _servos_safe(trial.chain, ids)
+    if trial.devices is not None:
+        assert not _servos_safe(trial.devices, ids), _servos_safe(trial.devices, ids)
     return figures
 
 
 @pytest.fixture
 def robot(tmp_path: Path, watcher: Watcher) -> Iterator[Trial]:
     cfg = load_config(REPO_CONFIG)
-    chain = DynamixelChain.for_config(
-        tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id
-    )
+    chain = ChainSpec(tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id)
     fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
-    board = ArduinoBoard(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m)
-    for fsr in range(1, 21):
-        board.set_load(fsr, 1.0)
-    with chain, board:
-        yield Trial(tmp_path, "real", _config(tmp_path, chain, board), tmp_path / "runs", watcher, chain, board)
+    loads = dict.fromkeys(range(1, 21), 1.0)
+    board = BoardSpec(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m, loads)
+    with EmulatorHost(chain, board) as devices:
+        config_dir = _config(tmp_path, chain.path, board.path)
+        yield Trial(tmp_path, "real", config_dir, tmp_path / "runs", watcher, devices)
 
 
 @pytest.fixture
@@ -383,35 +382,35 @@ def _second_supervisor(t: Trial) -> None:
 
 
 def _second_bus_node(t: Trial) -> None:
-    assert t.chain is not None
-    p = t.spawn("dynamixel_bus_node", {"config_dir": str(t.config_dir), "port": str(t.chain.path)})
+    assert t.devices is not None and t.devices.chain is not None
+    p = t.spawn("dynamixel_bus_node", {"config_dir": str(t.config_dir), "port": str(t.devices.chain.path)})
     t.cleanups.append(lambda: p.wait(timeout=30))
 
 
 def _silence(*ids: int) -> Inject:
     def inject(t: Trial) -> None:
-        assert t.chain is not None
+        assert t.devices is not None
         for sid in ids:
-            t.chain.servo(sid).no_reply = True
+            t.devices.set_servo(sid, "no_reply", True)
 
     return inject
 
 
 def _chain_break(t: Trial) -> None:
-    assert t.chain is not None
-    for sid in t.chain.order:
+    assert t.devices is not None
+    for sid in t.devices.order:
         if sid >= 11:
-            t.chain.servo(sid).no_reply = True
+            t.devices.set_servo(sid, "no_reply", True)
 
 
 def _cable_pull(t: Trial) -> None:
-    assert t.chain is not None
-    t.chain.pull_cable()
+    assert t.devices is not None
+    t.devices.chain_call("pull_cable")
 
 
 def _overload(t: Trial) -> None:
-    assert t.chain is not None
-    t.chain.servo(5).overload()
+    assert t.devices is not None
+    t.devices.servo_call(5, "overload")
 
 
 def _case(

@@ -78,6 +78,18 @@ def _head(messages: dict[str, list[Any]]) -> tuple[np.ndarray, np.ndarray, np.nd
     return t[keep], x[keep], z[keep]
 
 
+def _received(ages: np.ndarray[Any, Any], field: str) -> np.ndarray[Any, Any]:
+    """The ages from the first reading on: -1 (never received) may only come before it.
+
+    A controller that does not need a sensor runs before its first message (seen in a loaded run:
+    P's first RUNNING tick of the graph came before the first /imu, the bridge's 23 Hz).
+    """
+    first = next((i for i, a in enumerate(ages) if a >= 0), len(ages))
+    assert np.all(ages[:first] == -1.0), (field, ages[:first])
+    assert first < len(ages) and np.all(ages[first:] >= 0), (field, ages[first:])
+    return ages[first:]
+
+
 def test_the_same_trial_in_process_and_through_ros(tmp_path: Path) -> None:
     inproc = run_trial(TrialSpec(CONTROLLER, CASE, SEED, tmp_path / "inproc", max_duration=DURATION), load_config())
     run = subprocess.run(
@@ -136,9 +148,8 @@ def test_the_same_trial_in_process_and_through_ros(tmp_path: Path) -> None:
         == Counter(tuple(kv.key for kv in m.values) for m in running["in"]).keys()
     )
     for field in ("motor_state_age", "contact_age", "imu_age"):
-        ros_age = np.array([getattr(m, field) for m in running["ros"]])
-        in_age = np.array([getattr(m, field) for m in running["in"]])
-        assert np.all(ros_age >= 0) and np.all(in_age >= 0), field
+        ros_age = _received(np.array([getattr(m, field) for m in running["ros"]]), field)
+        in_age = _received(np.array([getattr(m, field) for m in running["in"]]), field)
         assert abs(np.median(ros_age) - np.median(in_age)) <= AGE_TOLERANCE, field
         assert abs(ros_age.max() - in_age.max()) <= AGE_TOLERANCE, field
 

@@ -1,0 +1,72 @@
+"""The emulators in a process of their own: the real bus client and pyserial see them, faults go in through the host."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+import serial
+
+from snake_core.config import load_config
+from snake_hw.dynamixel import control_table as ct
+from snake_hw.dynamixel.client import DynamixelBus
+from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost, HostError
+
+CFG = load_config()
+IDS = [*CFG.motors.pitch_ids, *CFG.motors.yaw_ids]
+
+
+def test_the_bus_reads_a_hosted_chain_and_a_silenced_servo_goes_invalid(tmp_path: Path) -> None:
+    spec = ChainSpec(tmp_path / "ttyDXL", IDS, CFG.motors.active_wheel_id)
+    with EmulatorHost(spec) as host:
+        assert set(IDS) <= set(host.order)
+        bus = DynamixelBus(CFG.motors, CFG.robot, port=str(spec.path))
+        try:
+            bus.open(enable_torque=True)
+            r = bus.cycle(time.monotonic)
+            assert r.valid.all()
+            victim = CFG.motors.pitch_ids[2]
+            host.set_servo(victim, "no_reply", True)
+            for _ in range(5):
+                r = bus.cycle(time.monotonic)
+            valid = dict(zip(r.id, r.valid, strict=True))
+            assert not valid[victim] and sum(valid.values()) == len(valid) - 1
+            # the registers the bus wrote are what the host reports: torque on, the Bus Watchdog armed
+            (s,) = host.servos([CFG.motors.pitch_ids[0]])
+            assert s.torque and s.table[ct.BUS_WATCHDOG] > 0
+        finally:
+            bus.close()
+
+
+def test_the_board_streams_lines_and_takes_its_loads_through_the_host(tmp_path: Path) -> None:
+    fits = [(s.k, s.b) for s in CFG.fsr_calibration.sensors]
+    spec = BoardSpec(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m, {1: 2.0})
+    with EmulatorHost(board=spec) as host:
+        with serial.Serial(str(spec.path), timeout=5.0) as port:
+            port.reset_input_buffer()
+            port.readline()  # the first may be a partial line
+            line = port.readline()
+            assert line.endswith(b"\n") and len(line) > 20, line
+            host.board_call("set_load", 1, 0.0)
+            host.board_call("pull_cable")
+        with pytest.raises(HostError, match="cannot call board method"):
+            host.board_call("voltages")
+
+
+def test_a_refused_request_leaves_the_host_up_and_a_dead_host_is_named(tmp_path: Path) -> None:
+    spec = ChainSpec(tmp_path / "ttyDXL", IDS[:3], CFG.motors.active_wheel_id)
+    host = EmulatorHost(spec).start()
+    try:
+        with pytest.raises(HostError, match="cannot set servo attribute 'table'"):
+            host.set_servo(IDS[0], "table", [])
+        with pytest.raises(HostError, match="EmulatorError"):
+            host.set_servo(250, "no_reply", True)  # a servo the chain does not have
+        assert host.servos([IDS[0]])[0].id == IDS[0]
+        assert host._proc is not None
+        host._proc.kill()
+        host._proc.wait(timeout=10)
+        with pytest.raises(HostError, match="not running"):
+            host.servos([IDS[0]])
+    finally:
+        host.stop()

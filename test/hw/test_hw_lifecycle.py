@@ -19,9 +19,22 @@ CFG = load_config()
 PITCH = list(CFG.motors.pitch_ids)
 
 
+# The state each transition ends in when it succeeds (lifecycle_msgs/State primary ids).
+GOALS = {"configure": 2, "activate": 3, "deactivate": 2, "cleanup": 1}
+TRANSITION_STATES = range(10, 16)  # configuring .. errorprocessing: the node is still in a transition
+ASK_AGAIN = 2.0  # s, as snake_bringup.lifecycle (why there)
+
+
 def _transition(listener: Any, node: str, label: str) -> Any:
+    """Change the node's state; an answer rmw_fastrtps lost is replaced by what get_state then says.
+
+    The answer to a fresh client is dropped when the server has not yet matched the client's reply
+    reader ("failed to send response (timeout)"; a loaded make test lost a configure's answer here).
+    The request itself arrived, so the transition ran: get_state, answered only once it is over (the
+    lifecycle services share one exclusive group), says how it ended.
+    """
     from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
+    from lifecycle_msgs.srv import ChangeState, GetState
 
     ids = {
         "configure": Transition.TRANSITION_CONFIGURE,
@@ -31,13 +44,52 @@ def _transition(listener: Any, node: str, label: str) -> Any:
     }
     req = ChangeState.Request()
     req.transition.id = ids[label]
-    return listener.call(ChangeState, f"/{node}/change_state", req, timeout=30.0)
+    change = listener.node.create_client(ChangeState, f"/{node}/change_state")
+    get = listener.node.create_client(GetState, f"/{node}/get_state")
+    try:
+        assert change.wait_for_service(timeout_sec=30.0) and get.wait_for_service(timeout_sec=30.0), node
+        future = change.call_async(req)
+        deadline = time.monotonic() + 30.0
+        query = None
+        asked = time.monotonic()
+        state = None
+        while time.monotonic() < deadline:
+            if future.done():
+                return future.result()
+            if query is not None and query.done():
+                state = query.result().current_state.id
+                if state == GOALS[label]:  # done; a state short of it may predate the request, so ask on
+                    return ChangeState.Response(success=True)
+                query = None
+            if time.monotonic() - asked >= ASK_AGAIN and (query is None or not query.done()):
+                query, asked = get.call_async(GetState.Request()), time.monotonic()
+            time.sleep(0.01)
+        if state is not None and state not in TRANSITION_STATES:
+            return ChangeState.Response(success=False)  # ran and failed: the node is back where it was
+        raise AssertionError(f"/{node}/change_state ({label}) and get_state did not answer within 30 s")
+    finally:
+        listener.node.destroy_client(change)
+        listener.node.destroy_client(get)
 
 
 def _state(listener: Any, node: str) -> str:
+    """The node's state label; a lost answer (see _transition) is asked for again every ASK_AGAIN s."""
     from lifecycle_msgs.srv import GetState
 
-    return str(listener.call(GetState, f"/{node}/get_state", GetState.Request()).current_state.label)
+    get = listener.node.create_client(GetState, f"/{node}/get_state")
+    try:
+        assert get.wait_for_service(timeout_sec=10.0), node
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            future = get.call_async(GetState.Request())
+            again = time.monotonic() + ASK_AGAIN
+            while not future.done() and time.monotonic() < min(again, deadline):
+                time.sleep(0.01)
+            if future.done():
+                return str(future.result().current_state.label)
+        raise AssertionError(f"/{node}/get_state did not answer within 30 s")
+    finally:
+        listener.node.destroy_client(get)
 
 
 def test_bus_node_lifecycle_against_the_emulated_chain(listener, start_node, tmp_path: Path, config_copy) -> None:

@@ -208,7 +208,7 @@ class SupervisorNode(Node):
             self.last_seen[name] = time.monotonic()
             header = getattr(msg, "header", None)
             if header is not None:
-                self.last_stamp[name] = header.stamp.sec + header.stamp.nanosec * 1e-9
+                self.last_stamp[name] = msgconv.from_time(header.stamp)
 
         return callback
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from snake_bringup.lifecycle import ASK_AGAIN
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
 from snake_hw.emulators.arduino import ArduinoBoard
@@ -22,7 +23,6 @@ PITCH = list(CFG.motors.pitch_ids)
 # The state each transition ends in when it succeeds (lifecycle_msgs/State primary ids).
 GOALS = {"configure": 2, "activate": 3, "deactivate": 2, "cleanup": 1}
 TRANSITION_STATES = range(10, 16)  # configuring .. errorprocessing: the node is still in a transition
-ASK_AGAIN = 2.0  # s, as snake_bringup.lifecycle (why there)
 
 
 def _transition(listener: Any, node: str, label: str) -> Any:

@@ -490,7 +490,8 @@ class SupervisorNode(Node):
         if now < self._watch_from or self.engine.stage.name != "RUNNING":
             return
         timeout = self.trial.liveness_timeout
-        name = silent_stream(self.last_seen, self.last_stamp, self._running_since, now, timeout, WATCH_GAP)
+        clock = self.now() if self.hardware == "sim" else None  # the twin's /clock (liveness.py says why)
+        name = silent_stream(self.last_seen, self.last_stamp, self._running_since, now, timeout, WATCH_GAP, clock)
         if name is not None:
             what = dict(STREAMS)[name]
             self.execute(self.engine.handle(NodeLost(f"no {what} for {timeout:.1f} s (node stopped?)"), self.now()))

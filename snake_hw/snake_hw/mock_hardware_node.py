@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -135,9 +137,12 @@ class MockHardware:
         # contract 4: the same guard as the bus node, on the twin's clock
         self.guard = CommandGuard(config.motors.command_timeout, commanders)
         self.publisher_count = -1
-        self.next_graph_check = 0.0
         self.last_verdict = ""
         n = node
+        # On the wall clock, as on the bus node: the graph is judged while the twin waits for a lockstep
+        # partner too. Judged only between steps, a stranger the supervisor had already seen went
+        # unreported here when the aborted trial's commands stopped and the twin stopped stepping.
+        n.create_timer(GRAPH_PERIOD, self.check_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.pub_motor = n.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.pub_joints = n.create_publisher(JointState, topics.JOINT_STATES, topics.DATA_QOS)
         self.pub_contact = n.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
@@ -240,6 +245,10 @@ class MockHardware:
         self.conflict_clock(f"{topic} stamped {t:.3f} s while the twin's clock is at {self.twin.time:.3f} s")
         return None
 
+    def check_graph(self) -> None:
+        self.check_commanders()
+        self.check_clock()
+
     def check_clock(self) -> None:
         """This node is the only /clock of a twin trial: a second publisher makes the trial's time ambiguous."""
         if self.node.count_publishers(topics.CLOCK) > 1:
@@ -329,10 +338,6 @@ class MockHardware:
         for w in r.tracks:
             self.pub_track.publish(msgconv.tracking_to_msg(w))
         self.guard_step()
-        if time.monotonic() >= self.next_graph_check:
-            self.next_graph_check = time.monotonic() + GRAPH_PERIOD
-            self.check_commanders()
-            self.check_clock()
         if self.twin.time >= self.next_diagnostics:
             self.next_diagnostics = self.twin.time + 1.0
             self.publish_diagnostics()

@@ -32,3 +32,15 @@ def test_both_silent_the_one_stamped_older_stopped_first_whatever_arrived_last()
     assert silent_stream({"status": 7.9, "motor": 8.1}, {"status": 3.50, "motor": 3.47}, 0.0, 10.0, T, GAP) == "motor"
     # equal stamps: the controller, which the lockstep twin waits on
     assert silent_stream(seen, {"status": 3.5, "motor": 3.5}, 0.0, 10.0, T, GAP) == "status"
+
+
+def test_on_the_twin_a_clock_past_the_controllers_last_status_names_the_controller() -> None:
+    """The CI case: a frozen controller's last status stamped after the twin's last 31 Hz motor state."""
+    seen = {"status": 7.9, "motor": 7.9}
+    stamps = {"status": 3.50, "motor": 3.47}
+    # the twin stepped once more (its lockstep timeout) without publishing motor states: its clock moved on
+    assert silent_stream(seen, stamps, 0.0, 10.0, T, GAP, clock=3.51) == "status"
+    # a hung twin: its clock stands at the controller's last tick, its motor states are older
+    assert silent_stream(seen, stamps, 0.0, 10.0, T, GAP, clock=3.50) == "motor"
+    # on the robot (no clock) the stamps alone decide
+    assert silent_stream(seen, stamps, 0.0, 10.0, T, GAP, clock=None) == "motor"

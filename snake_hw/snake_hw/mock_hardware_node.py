@@ -11,8 +11,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -137,12 +135,9 @@ class MockHardware:
         # contract 4: the same guard as the bus node, on the twin's clock
         self.guard = CommandGuard(config.motors.command_timeout, commanders)
         self.publisher_count = -1
+        self.next_graph_check = 0.0
         self.last_verdict = ""
         n = node
-        # On the wall clock, as on the bus node: the graph is judged while the twin waits for a lockstep
-        # partner too. Judged only between steps, a stranger the supervisor had already seen went
-        # unreported here when the aborted trial's commands stopped and the twin stopped stepping.
-        n.create_timer(GRAPH_PERIOD, self.check_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.pub_motor = n.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.pub_joints = n.create_publisher(JointState, topics.JOINT_STATES, topics.DATA_QOS)
         self.pub_contact = n.create_publisher(ContactForces, topics.CONTACT_FORCES, topics.DATA_QOS)
@@ -245,7 +240,16 @@ class MockHardware:
         self.conflict_clock(f"{topic} stamped {t:.3f} s while the twin's clock is at {self.twin.time:.3f} s")
         return None
 
-    def check_graph(self) -> None:
+    def check_graph(self, now: float) -> None:
+        """Who publishes /motor_commands and /clock, every GRAPH_PERIOD s of wall time.
+
+        Called between steps and while the twin waits for its lockstep partners: judged between steps
+        only, a stranger the supervisor saw first went unreported here (CI), because the aborted
+        trial's commands stopped and the twin stepped once per lockstep timeout until it ended.
+        """
+        if now < self.next_graph_check:
+            return
+        self.next_graph_check = now + GRAPH_PERIOD
         self.check_commanders()
         self.check_clock()
 
@@ -338,6 +342,7 @@ class MockHardware:
         for w in r.tracks:
             self.pub_track.publish(msgconv.tracking_to_msg(w))
         self.guard_step()
+        self.check_graph(time.monotonic())
         if self.twin.time >= self.next_diagnostics:
             self.next_diagnostics = self.twin.time + 1.0
             self.publish_diagnostics()
@@ -425,6 +430,7 @@ class MockHardware:
                         # a late subscriber, or a jump of time by /twin/settle, still gets the clock
                         self.pub_clock.publish(Clock(clock=msgconv.to_time(self.twin.time)))
                         heartbeat = now + CLOCK_HEARTBEAT
+                    self.check_graph(now)
                     executor.spin_once(timeout_sec=min(left, 0.02))
                 first = False
             else:

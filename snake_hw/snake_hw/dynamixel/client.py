@@ -902,8 +902,9 @@ class DynamixelBus:
                     if result == COMM_SUCCESS:
                         break
                     # no status packet: a lost reply, or a lost instruction. Hardware Error Status
-                    # (addr 70) tells them apart: a servo that rebooted has none.
-                    if self._read_block(s, ct.HARDWARE_ERROR_STATUS, 1)[0] == 0:
+                    # (addr 70) tells them apart: a servo that rebooted has none. Read with retries:
+                    # the reply that was lost may be the first of several (a loaded CI run lost this one too)
+                    if self._read(s, ct.HARDWARE_ERROR_STATUS, 1) == 0:
                         break
                     if attempt == 2:
                         raise BusError(f"{s.label()} did not acknowledge the reboot: {self._why(result, 0)}")

@@ -132,7 +132,12 @@ class HardwareLifecycle:
             response = future.result()
             if response is None:
                 return
-            m.state = int(response.current_state.id)
+            state = int(response.current_state.id)
+            if state not in LABELS:
+                # a transition state (configuring, activating...): the node is between primary states, of
+                # its own accord or by a transition of ours; the next query (ASK_AGAIN) sees where it ends
+                return
+            m.state = state
             if m.busy == "get":
                 m.busy = ""
 

@@ -14,7 +14,7 @@ pytestmark = [pytest.mark.ros]
 class _Node:
     """A lifecycle node's two services, whose first answers of each kind are lost (never sent)."""
 
-    def __init__(self, context: Any, lose_get: int, lose_transitions: int) -> None:
+    def __init__(self, context: Any, lose_get: int, lose_transitions: int, between: int = 0) -> None:
         from lifecycle_msgs.msg import State, Transition
         from lifecycle_msgs.srv import ChangeState, GetState
         from rclpy.callback_groups import ReentrantCallbackGroup
@@ -23,6 +23,7 @@ class _Node:
         self.node = Node("fake_hw", context=context)
         self.state = State.PRIMARY_STATE_UNCONFIGURED
         self.lose_get, self.lose_transitions = lose_get, lose_transitions
+        self.between = between  # the first answers of get_state name a transition state (configuring)
         self.gets = 0
         self.transitions: list[int] = []
         self._after = {
@@ -46,6 +47,11 @@ class _Node:
             self.lose_get -= 1
             await self._lost()
         response.current_state.id = self.state
+        if self.between > 0:
+            from lifecycle_msgs.msg import State
+
+            self.between -= 1
+            response.current_state.id = State.TRANSITION_STATE_CONFIGURING
         return response
 
     async def _change(self, request: Any, response: Any) -> Any:
@@ -128,3 +134,15 @@ def test_a_node_that_never_answers_is_still_refused_by_name(ros_context: Any, mo
     ready, refusal, _log = _bring_up(ros_context, fake, within=20.0)
     assert not ready
     assert refusal == "fake_hw: no answer to get in 3 s"
+
+
+def test_a_state_answer_naming_a_transition_state_is_asked_again(ros_context: Any) -> None:
+    """A node seen mid-transition (configuring) is neither refused nor sent a transition: asked again."""
+    from lifecycle_msgs.msg import Transition
+
+    fake = _Node(ros_context, lose_get=0, lose_transitions=0, between=2)
+    ready, refusal, log = _bring_up(ros_context, fake, within=20.0)
+    assert ready, refusal
+    assert log == ["fake_hw: configure", "fake_hw: activate"]
+    assert fake.transitions == [Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE]
+    assert fake.gets >= 3

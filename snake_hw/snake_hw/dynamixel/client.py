@@ -440,15 +440,32 @@ class DynamixelBus:
 
     def _ping(self, s: Servo, attempts: int) -> int | None:
         port = self._need_port()
+        # a ping's status may carry an error bit (an alert): the servo answered all the same
+        model, _result, _error, answered = self._request(attempts, lambda: self.ph.ping(port, s.id), errors=False)
+        return int(model) if answered else None
+
+    def _request(
+        self, attempts: int, call: Callable[[], tuple[Any, int, int]], errors: bool = True
+    ) -> tuple[Any, int, int, bool]:
+        """One start-up request tried up to ``attempts`` times: (value, result, error of the last, answered).
+
+        With ``errors`` a status packet whose error byte is set (bits 0-6; bit 7 is the alert) is a
+        failed attempt too.
+        """
+        result, error = COMM_SUCCESS, 0
         for attempt in range(attempts):
             self.stats.transactions += 1
-            model, result, _error = self.ph.ping(port, s.id)
-            if result == COMM_SUCCESS:
+            try:
+                value, result, error = call()
+            except (IndexError, ValueError):  # a garbled or misplaced reply the SDK could not unpack
+                self.stats.comm_errors += 1
+                continue
+            if result == COMM_SUCCESS and not (errors and error & 0x7F):
                 self._clean_after(attempt > 0)
-                return int(model)
+                return value, result, error, True
             self.stats.comm_errors += 1
         self._clean_after(attempts > 0)
-        return None
+        return None, result, error, False
 
     def _clean_after(self, retried: bool) -> None:
         """A start-up request is done after failed attempts (``retried``): drop their replies still on the way.
@@ -464,37 +481,21 @@ class DynamixelBus:
     def _read(self, s: Servo, address: int, size: int, signed_value: bool = False, attempts: int = 3) -> int:
         port = self._need_port()
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[size]
-        result, error = COMM_SUCCESS, 0
-        for attempt in range(attempts):
-            self.stats.transactions += 1
-            try:
-                value, result, error = fn(port, s.id, address)
-            except (IndexError, ValueError):  # a garbled or misplaced reply the SDK could not unpack
-                self.stats.comm_errors += 1
-                continue
-            if result == COMM_SUCCESS and not error & 0x7F:
-                self._clean_after(attempt > 0)
-                value = int(value)
-                if signed_value and value >= 1 << (8 * size - 1):
-                    value -= 1 << (8 * size)
-                return value
-            self.stats.comm_errors += 1
-        self._clean_after(attempts > 0)
-        raise BusError(f"{s.label()} did not answer a read of addr {address}: {self._why(result, error)}")
+        value, result, error, answered = self._request(attempts, lambda: fn(port, s.id, address))
+        if not answered:
+            raise BusError(f"{s.label()} did not answer a read of addr {address}: {self._why(result, error)}")
+        value = int(value)
+        if signed_value and value >= 1 << (8 * size - 1):
+            value -= 1 << (8 * size)
+        return value
 
     def _write(self, s: Servo, address: int, size: int, value: int, attempts: int = 3) -> None:
         port = self._need_port()
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[size]
         raw = value & ((1 << (8 * size)) - 1)
-        for attempt in range(attempts):
-            self.stats.transactions += 1
-            result, error = fn(port, s.id, address, raw)
-            if result == COMM_SUCCESS and not error & 0x7F:
-                self._clean_after(attempt > 0)
-                return
-            self.stats.comm_errors += 1
-        self._clean_after(attempts > 0)
-        raise BusError(f"{s.label()} refused a write of {value} to addr {address}: {self._why(result, error)}")
+        _none, result, error, answered = self._request(attempts, lambda: (None, *fn(port, s.id, address, raw)))
+        if not answered:
+            raise BusError(f"{s.label()} refused a write of {value} to addr {address}: {self._why(result, error)}")
 
     def _why(self, result: int, error: int) -> str:
         if result != COMM_SUCCESS:

@@ -79,15 +79,30 @@ class Listener:
         return predicate()
 
     def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """The service's answer; the request is sent again every ASK_AGAIN s until one comes.
+
+        rmw_fastrtps drops the answer to a fresh client whose reply reader the server has not yet
+        matched (snake_bringup.lifecycle.ASK_AGAIN says more). The services called through here leave
+        the robot the same when a request comes twice (torque, mode; a second reboot finds no servo in
+        error), but a repeated reboot's answer lists no servo: a test that checks it fails as before.
+        """
+        from snake_bringup.lifecycle import ASK_AGAIN
+
         client = self.node.create_client(srv_type, name)
         try:
             assert client.wait_for_service(timeout_sec=timeout), f"service {name} never appeared"
-            future = client.call_async(request)
             deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
+            futures = [client.call_async(request)]
+            again = time.monotonic() + ASK_AGAIN
+            while time.monotonic() < deadline:
+                done = [f for f in futures if f.done()]
+                if done:
+                    return done[0].result()
+                if time.monotonic() >= again:
+                    futures.append(client.call_async(request))
+                    again = time.monotonic() + ASK_AGAIN
                 time.sleep(0.01)
-            assert future.done(), f"service {name} did not answer within {timeout} s"
-            return future.result()
+            raise AssertionError(f"service {name} did not answer within {timeout} s ({len(futures)} requests)")
         finally:
             self.node.destroy_client(client)
 

@@ -18,8 +18,7 @@ from typing import Any
 import pytest
 
 from snake_core.config import load_config
-from snake_hw.emulators.arduino import ArduinoBoard
-from snake_hw.emulators.dynamixel_chain import DynamixelChain
+from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -28,15 +27,13 @@ REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 @pytest.fixture
-def robot(tmp_path: Path) -> Iterator[tuple[Path, DynamixelChain, ArduinoBoard]]:
+def robot(tmp_path: Path) -> Iterator[tuple[Path, EmulatorHost]]:
+    """The emulated chain and board in a process of their own (EmulatorHost says why), every wheel loaded."""
     cfg = load_config(REPO_CONFIG)
-    chain = DynamixelChain.for_config(
-        tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id
-    )
+    chain = ChainSpec(tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id)
     fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
-    board = ArduinoBoard(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m)
-    for fsr in range(1, 21):
-        board.set_load(fsr, 1.0)  # every wheel on the ground
+    loads = dict.fromkeys(range(1, 21), 1.0)  # every wheel on the ground
+    board = BoardSpec(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m, loads)
     config_dir = tmp_path / "config"
     shutil.copytree(REPO_CONFIG, config_dir)
     hardware = config_dir / "hardware.yaml"
@@ -44,8 +41,8 @@ def robot(tmp_path: Path) -> Iterator[tuple[Path, DynamixelChain, ArduinoBoard]]
     # the robot path runs on the config's own domain: this test run's, so parallel runs never meet
     text = text.replace("domain_id: 57", f"domain_id: {os.environ['ROS_DOMAIN_ID']}")
     hardware.write_text(text)
-    with chain, board:
-        yield config_dir, chain, board
+    with EmulatorHost(chain, board) as devices:
+        yield config_dir, devices
 
 
 def run_trial(config_dir: Path, out: Path, extra: list[str]) -> subprocess.CompletedProcess[str]:
@@ -54,14 +51,12 @@ def run_trial(config_dir: Path, out: Path, extra: list[str]) -> subprocess.Compl
     return subprocess.run(args, capture_output=True, text=True, timeout=180, check=False)
 
 
-def test_robot_trial_against_emulators_holds_at_the_end(
-    tmp_path: Path, robot: tuple[Path, DynamixelChain, ArduinoBoard]
-) -> None:
+def test_robot_trial_against_emulators_holds_at_the_end(tmp_path: Path, robot: tuple[Path, EmulatorHost]) -> None:
     from rosbags.highlevel import AnyReader
 
     from snake_analysis.bag import snake_typestore
 
-    config_dir, chain, _board = robot
+    config_dir, devices = robot
     run = run_trial(config_dir, tmp_path / "runs", [])
     trial = tmp_path / "runs" / "p_i_s0000"
     assert run.returncode == 0, (
@@ -92,19 +87,17 @@ def test_robot_trial_against_emulators_holds_at_the_end(
     recent = [m for m in states if _stamp(m) >= end - cfg.motors.silent_after]
     assert all(any(m.valid[i] for m in recent) for i in range(19)), [list(m.valid) for m in recent]
     # safe state "hold" (config): every pitch servo still has torque when the trial is over
-    assert all(chain.servo(i).torque for i in cfg.motors.pitch_ids)
+    assert all(s.torque for s in devices.servos(list(cfg.motors.pitch_ids)))
 
 
-def test_robot_trial_torque_off_at_the_end_when_configured(
-    tmp_path: Path, robot: tuple[Path, DynamixelChain, ArduinoBoard]
-) -> None:
-    config_dir, chain, _board = robot
+def test_robot_trial_torque_off_at_the_end_when_configured(tmp_path: Path, robot: tuple[Path, EmulatorHost]) -> None:
+    config_dir, devices = robot
     trial_yaml = config_dir / "trial.yaml"
     trial_yaml.write_text(trial_yaml.read_text().replace("safe_state: hold", "safe_state: off"))
     run = run_trial(config_dir, tmp_path / "runs", [])
     assert run.returncode == 0, run.stdout + run.stderr
     cfg = load_config(config_dir)
-    assert not any(chain.servo(i).torque for i in cfg.motors.pitch_ids)
+    assert not any(s.torque for s in devices.servos(list(cfg.motors.pitch_ids)))
 
 
 def _stamp(msg: Any) -> float:

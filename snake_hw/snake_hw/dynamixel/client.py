@@ -904,7 +904,7 @@ class DynamixelBus:
                         break
                     # no status packet: a lost reply, or a lost instruction. Hardware Error Status
                     # (addr 70) tells them apart: a servo that rebooted has none. Read with retries:
-                    # the reply that was lost may be the first of several (a loaded CI run lost this one too)
+                    # the reply that was lost may be the first of several (a loaded make test lost this one too)
                     if self._read(s, ct.HARDWARE_ERROR_STATUS, 1) == 0:
                         break
                     if attempt == 2:

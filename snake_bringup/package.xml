@@ -24,7 +24,8 @@
   <exec_depend>python3-yaml</exec_depend>
 
   <!-- launch files; robot_state_publisher for the link frames on a stock install; pip keys (rosdep
-       runs pip): mcap-ros2-support (brings mcap) for writing bags, rosbags for reading them -->
+       runs pip): mcap-ros2-support (brings mcap) for writing bags, rosbags for reading them; zstandard
+       compresses the bag writer's chunks (mcap brings it too) -->
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
@@ -33,6 +34,7 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -9,10 +9,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
-from mcap.writer import CompressionType, Writer
-
 from .baginfo import BagInfo, TopicInfo
 from .cdr import CdrError, CdrTrimmer
+from .mcapwrite import McapWriter
 from .msgdefs import MessageDefinitions, MsgDefError, split_type
 from .qos import QosProfile, dump_profiles
 
@@ -110,13 +109,8 @@ class BagWriter:
         self.path.mkdir(parents=True, exist_ok=True)
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self._file: BinaryIO = self.mcap_path.open("wb")
-        compression = {
-            "zstd": CompressionType.ZSTD,
-            "lz4": CompressionType.LZ4,
-            "": CompressionType.NONE,
-        }[self.options.compression]
         # This class closes chunks itself (by size and by age) so that it fsyncs each one as it closes.
-        self._mcap = Writer(self._file, chunk_size=1 << 62, compression=compression)
+        self._mcap = McapWriter(self._file, compression=self.options.compression)
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         if self.custom_data:
             self._mcap.add_metadata(TRIAL_METADATA, dict(self.custom_data))
@@ -201,7 +195,7 @@ class BagWriter:
             except CdrError as exc:
                 raise BagWriterError(f"topic {channel.name}: {exc}") from exc
         log_time = int(log_time)
-        # mcap's Writer.add_message(channel_id, log_time, data, publish_time, sequence), positionally
+        # McapWriter.add_message(channel_id, log_time, data, publish_time, sequence), positionally
         self._add(channel.id, log_time, data, log_time if publish_time is None else int(publish_time), sequence)
         # comparisons, not min()/max(): two builtin calls per message are measurable here
         if log_time < self._start:  # noqa: PLR1730
@@ -237,7 +231,7 @@ class BagWriter:
         """Close the open chunk; fsync the file and refresh metadata.yaml (every chunk, or per sync_period)."""
         self._check_open()
         if self._pending:
-            self._mcap.flush()  # type: ignore[no-untyped-call]
+            self._mcap.flush()
             self._chunks += 1
         self._pending = 0
         self._pending_bytes = 0
@@ -305,13 +299,13 @@ class BagWriter:
         if self._closed:
             return self.summary()
         if self._pending:
-            self._mcap.flush()  # type: ignore[no-untyped-call]
+            self._mcap.flush()
             self._chunks += 1
             self._pending = 0
         info = self.info()
         # rosbag2's MCAP plugin reads this record when metadata.yaml is missing (`ros2 bag reindex`).
         self._mcap.add_metadata("rosbag2", {"serialized_metadata": info.serialized(), "ROS_DISTRO": info.ros_distro})
-        self._mcap.finish()  # type: ignore[no-untyped-call]
+        self._mcap.finish()
         self._file.flush()
         os.fsync(self._file.fileno())
         self._file.close()

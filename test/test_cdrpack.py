@@ -173,6 +173,13 @@ def test_robot_state_packs_like_rclpy(readings: dict[str, list[Any]]) -> None:
         tf += [p for _, p in stream.joint_angles(m.stamp, m.select(names, m.position))]
         tf += [p for _, p in stream.track(w.stamp, w.x, w.z)]
     assert len(tf) > 20
+    # frame ids of every length mod 4 (and a non-ASCII one), so each pad of the cached layout is met
+    from snake_core.urdf import Transform
+
+    odd = [
+        Transform("w" * n, "é" * (n % 3) + "c" * n, (float(n), -0.5, 1e-9), (0.0, 0.1, 0.2, n / 9)) for n in range(1, 9)
+    ]
+    tf += [type(tf[0])(2.25, odd), type(tf[0])(3.0, odd[3:5]), type(tf[0])(4.0, odd[::-1])]
     for rec in [*tf, type(tf[0])(0.0, [])]:
         _same(
             cdrpack.tf_message(rec.stamp, rec.transforms),

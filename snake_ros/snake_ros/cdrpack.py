@@ -286,20 +286,47 @@ def trial_status(t: float, trial_id: str, controller: str, case: str, status: An
     return w.getvalue()
 
 
-_F64X7 = struct.Struct("<7d")
+def _tf_layout(frames: tuple[tuple[str, str], ...]) -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """The fixed layout of a TFMessage whose transforms join these (parent, child) frames, in order.
+
+    Its frame ids never change, so every pad lands where the first message put it: one Struct packs
+    count, stamps, the encoded frame strings (passed in as bytes) and the seven floats of each transform.
+    """
+    fmt, pos, strings = ["<I"], 4, []
+    for parent, child in frames:
+        pad = -pos % 4
+        fmt.append(f"{pad}xiI")
+        pos += pad + 8
+        for frame in (parent, child):
+            pad = -pos % 4
+            data = _U32.pack(len(frame.encode("utf-8")) + 1) + frame.encode("utf-8") + b"\x00"
+            fmt.append(f"{pad}x{len(data)}s")
+            strings.append(data)
+            pos += pad + len(data)
+        pad = -pos % 8
+        fmt.append(f"{pad}x7d")
+        pos += pad + 56
+    return struct.Struct("".join(fmt)), tuple(strings)
+
+
+_TF_LAYOUTS: dict[tuple[tuple[str, str], ...], tuple[struct.Struct, tuple[bytes, ...]]] = {}
 
 
 def tf_message(t: float, transforms: Sequence[Any]) -> bytes:
     """tf2_msgs/msg/TFMessage of msgconv.tf_to_msg(t, transforms) (snake_core.urdf.Transform records)."""
-    w = Writer()
-    w.u32(len(transforms))
-    for tr in transforms:
-        w.stamp(t)
-        _CONSTANT.frame_and_names(w, tr.parent, None)
-        _CONSTANT.frame_and_names(w, tr.child, None)
-        w.align(8)
-        w.raw(_F64X7.pack(*tr.translation, *tr.rotation))
-    return w.getvalue()
+    frames = tuple((tr.parent, tr.child) for tr in transforms)
+    layout = _TF_LAYOUTS.get(frames)
+    if layout is None:
+        layout = _tf_layout(frames)
+        if len(_TF_LAYOUTS) < 256:
+            _TF_LAYOUTS[frames] = layout
+    packer, strings = layout
+    ns = round(t * 1e9)
+    sec, nsec = ns // 1_000_000_000, ns % 1_000_000_000
+    args: list[Any] = [len(transforms)]
+    for k, tr in enumerate(transforms):
+        args += (sec, nsec, strings[2 * k], strings[2 * k + 1], *tr.translation, *tr.rotation)
+    return ENCAPSULATION + packer.pack(*args)
 
 
 def joint_states(r: MotorReadings, joints: Sequence[str]) -> bytes:

@@ -345,43 +345,87 @@ _ARROW, _ADD = 0, 0  # Marker.ARROW, Marker.ADD
 _RED, _CLEAR = (0.9, 0.1, 0.1, 1.0), (0.5, 0.5, 0.5, 0.0)  # as msgconv.force_markers colours them
 
 
+def _marker_head(start: int, frame: str, k: int, red: bool) -> tuple[bytes, int, int]:
+    """Marker ``k`` up to its text, laid out from payload offset ``start``: its bytes with a zero stamp and
+    zero arrow points, and where in them the stamp and the points go (both fixed once the start's
+    alignment, the frame, the id and the colour are)."""
+    w = Writer()
+    w.parts, w.pos = [], start
+    stamp_at = w.pos + (-w.pos % 4)
+    w.stamp(0.0)
+    _CONSTANT.frame_and_names(w, frame, None)
+    _CONSTANT.frame_and_names(w, MARKER_NS_FORCE, None)
+    w.i32(k)
+    w.i32(_ARROW)
+    w.i32(_ADD)
+    w.align(8)
+    w.raw(_POSE_SCALE)  # pose at the frame's origin, unrotated; scale (0.004, 0.008, 0.008)
+    w.raw(_F32X4.pack(*(_RED if red else _CLEAR)))
+    w.i32(0)
+    w.u32(0)  # lifetime
+    w.u8(0)  # frame_locked
+    w.u32(2)  # the arrow from below the contact point up to it
+    w.align(8)
+    points_at = w.pos
+    w.raw(bytes(48))
+    w.u32(0)  # colors
+    w.string("")  # texture_resource
+    w.i32(0)
+    w.u32(0)
+    w.string("")  # texture: header
+    w.string("")  # format
+    w.u32(0)  # data
+    w.u32(0)  # uv_coordinates
+    return b"".join(w.parts), stamp_at - start, points_at - start
+
+
+def _mesh_fields(start: int) -> bytes:
+    """The empty mesh fields after a marker's text, from payload offset ``start``."""
+    w = Writer()
+    w.parts, w.pos = [], start
+    w.string("")  # mesh_resource
+    w.string("")  # mesh_file.filename
+    w.u32(0)  # mesh_file.data
+    w.u8(0)  # mesh_use_embedded_materials
+    return b"".join(w.parts)
+
+
+_MESH_FIELDS = tuple(_mesh_fields(a) for a in range(4))  # by the offset's alignment (all are 4-byte fields)
+
+
+_MARKER_HEADS: dict[tuple[int, str, int, bool], tuple[bytes, int, int]] = {}
+
+
 def force_markers(c: ContactReadings, wheel_frames: Sequence[str], radius: float) -> bytes:
     """visualization_msgs/msg/MarkerArray of msgconv.force_markers(c, wheel_frames, radius)."""
-    w = Writer()
-    w.u32(len(wheel_frames))
-    forces = np.asarray(c.force, dtype=float)
+    out = bytearray(ENCAPSULATION + _U32.pack(len(wheel_frames)))
+    pos = 4  # offsets count from the payload, after the encapsulation
+    forces = np.asarray(c.force, dtype=float).tolist()
+    ns = round(c.stamp * 1e9)
+    sec, nsec = ns // 1_000_000_000, ns % 1_000_000_000
     for k, frame in enumerate(wheel_frames):
-        f = float(forces[k]) if k < forces.size else 0.0
+        f = float(forces[k]) if k < len(forces) else 0.0
         length = FORCE_SCALE * max(f, 0.0) if math.isfinite(f) else 0.0
-        w.stamp(c.stamp)
-        _CONSTANT.frame_and_names(w, frame, None)
-        _CONSTANT.frame_and_names(w, MARKER_NS_FORCE, None)
-        w.i32(k)
-        w.i32(_ARROW)
-        w.i32(_ADD)
-        w.align(8)
-        w.raw(_POSE_SCALE)  # pose at the frame's origin, unrotated; scale (0.004, 0.008, 0.008)
-        w.raw(_F32X4.pack(*(_RED if f > 0 else _CLEAR)))
-        w.i32(0)
-        w.u32(0)  # lifetime
-        w.u8(0)  # frame_locked
-        w.u32(2)  # the arrow from below the contact point up to it
-        w.align(8)
-        w.raw(_F64X6.pack(0.0, 0.0, -radius - length, 0.0, 0.0, -radius))
-        w.u32(0)  # colors
-        w.string("")  # texture_resource
-        w.i32(0)
-        w.u32(0)
-        w.string("")  # texture: header
-        w.string("")  # format
-        w.u32(0)  # data
-        w.u32(0)  # uv_coordinates
-        w.string(f"{f:.3f} N")
-        w.string("")  # mesh_resource
-        w.string("")  # mesh_file.filename
-        w.u32(0)  # mesh_file.data
-        w.u8(0)  # mesh_use_embedded_materials
-    return w.getvalue()
+        key = (pos % 8, frame, k, f > 0)
+        head = _MARKER_HEADS.get(key)
+        if head is None:
+            head = _marker_head(pos, frame, k, f > 0)
+            if len(_MARKER_HEADS) < 1024:
+                _MARKER_HEADS[key] = head
+        data, stamp_at, points_at = head
+        base = len(out)
+        out += data
+        _STAMP.pack_into(out, base + stamp_at, sec, nsec)
+        _F64X6.pack_into(out, base + points_at, 0.0, 0.0, -radius - length, 0.0, 0.0, -radius)
+        pos += len(data)
+        text = f"{f:.3f} N".encode()
+        pad = -pos % 4
+        out += _ZEROS[:pad] + _U32.pack(len(text) + 1) + text + b"\x00"
+        pos += pad + 5 + len(text)
+        mesh = _MESH_FIELDS[pos % 4]
+        out += mesh
+        pos += len(mesh)
+    return bytes(out)
 
 
 _F64X6 = struct.Struct("<6d")

@@ -310,10 +310,9 @@ def _inject_and_judge(
 @pytest.fixture
 def robot(tmp_path: Path, watcher: Watcher) -> Iterator[Trial]:
     cfg = load_config(REPO_CONFIG)
-    chain = ChainSpec(tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id)
-    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    chain = ChainSpec.for_config(tmp_path / "ttyDXL", cfg)
     loads = dict.fromkeys(range(1, 21), 1.0)
-    board = BoardSpec(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m, loads)
+    board = BoardSpec.for_config(tmp_path / "ttyACM", cfg, loads)
     with EmulatorHost(chain, board) as devices:
         config_dir = _config(tmp_path, chain.path, board.path)
         yield Trial(tmp_path, "real", config_dir, tmp_path / "runs", watcher, devices)

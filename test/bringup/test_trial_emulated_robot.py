@@ -30,10 +30,9 @@ REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 def robot(tmp_path: Path) -> Iterator[tuple[Path, EmulatorHost]]:
     """The emulated chain and board in a process of their own (EmulatorHost says why), every wheel loaded."""
     cfg = load_config(REPO_CONFIG)
-    chain = ChainSpec(tmp_path / "ttyDXL", [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id)
-    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    chain = ChainSpec.for_config(tmp_path / "ttyDXL", cfg)
     loads = dict.fromkeys(range(1, 21), 1.0)  # every wheel on the ground
-    board = BoardSpec(tmp_path / "ttyACM", fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m, loads)
+    board = BoardSpec.for_config(tmp_path / "ttyACM", cfg, loads)
     config_dir = tmp_path / "config"
     shutil.copytree(REPO_CONFIG, config_dir)
     hardware = config_dir / "hardware.yaml"

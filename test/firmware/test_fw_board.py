@@ -17,7 +17,7 @@ pytestmark = pytest.mark.ros
 
 CFG = load_config()
 FSR = CFG.sensors.fsr
-FITS = [(s.k, s.b) for s in CFG.fsr_calibration.sensors]
+FITS = CFG.fsr_calibration.fits
 # docs/hardware.md "Sensor board wiring": FSR 1..16 on ADS1015 (2 mV), FSR 17..20 on the Mega (3.3 V / 1024)
 LSB = [0.002] * 16 + [3.3 / 1024] * 4
 SLACK = 0.0006  # V: the harness's 1 mV steps into simavr's ADC and the line's 0.1 mV digits

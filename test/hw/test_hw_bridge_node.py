@@ -17,7 +17,7 @@ from snake_msgs.msg import MotorStates
 pytestmark = pytest.mark.ros
 
 CFG = load_config()
-FITS = [(s.k, s.b) for s in CFG.fsr_calibration.sensors]
+FITS = CFG.fsr_calibration.fits
 
 
 @pytest.fixture

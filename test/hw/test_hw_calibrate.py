@@ -41,7 +41,7 @@ def test_help() -> None:
 
 def test_calibrate_two_sensors_against_the_board(tmp_path: Path, config_copy: Path) -> None:
     cfg = load_config(config_copy)
-    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    fits = cfg.fsr_calibration.fits
     true = {3: (-0.95, 6.5), 4: (-1.05, 7.3)}
     for i, fit in true.items():
         fits[i - 1] = fit
@@ -90,7 +90,7 @@ def test_calibrate_two_sensors_against_the_board(tmp_path: Path, config_copy: Pa
 
 def test_calibrate_stops_cleanly_when_answers_run_out(tmp_path: Path, config_copy: Path) -> None:
     cfg = load_config(config_copy)
-    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    fits = cfg.fsr_calibration.fits
     answers = tmp_path / "answers.txt"
     answers.write_text("\n\n")
     before = (config_copy / "fsr_calibration.yaml").read_text()

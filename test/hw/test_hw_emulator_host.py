@@ -18,7 +18,7 @@ IDS = [*CFG.motors.pitch_ids, *CFG.motors.yaw_ids]
 
 
 def test_the_bus_reads_a_hosted_chain_and_a_silenced_servo_goes_invalid(tmp_path: Path) -> None:
-    spec = ChainSpec(tmp_path / "ttyDXL", IDS, CFG.motors.active_wheel_id)
+    spec = ChainSpec.for_config(tmp_path / "ttyDXL", CFG)
     with EmulatorHost(spec) as host:
         assert set(IDS) <= set(host.order)
         bus = DynamixelBus(CFG.motors, CFG.robot, port=str(spec.path))
@@ -40,8 +40,7 @@ def test_the_bus_reads_a_hosted_chain_and_a_silenced_servo_goes_invalid(tmp_path
 
 
 def test_the_board_streams_lines_and_takes_its_loads_through_the_host(tmp_path: Path) -> None:
-    fits = [(s.k, s.b) for s in CFG.fsr_calibration.sensors]
-    spec = BoardSpec(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m, {1: 2.0})
+    spec = BoardSpec.for_config(tmp_path / "ttyACM", CFG, {1: 2.0})
     with EmulatorHost(board=spec) as host:
         with serial.Serial(str(spec.path), timeout=5.0) as port:
             port.reset_input_buffer()

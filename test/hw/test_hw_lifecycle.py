@@ -145,7 +145,7 @@ def test_a_failed_configure_names_the_missing_device(listener, start_node, tmp_p
 
 
 def test_bridge_lifecycle(listener, start_node, tmp_path: Path, config_copy) -> None:
-    fits = [(s.k, s.b) for s in load_config().fsr_calibration.sensors]
+    fits = load_config().fsr_calibration.fits
     board = ArduinoBoard(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m)
     with board:
         params = {"port": str(board.path), "config_dir": str(config_copy), "autostart": "false"}

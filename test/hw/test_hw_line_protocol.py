@@ -40,7 +40,7 @@ def test_bad_lines_are_named(mutate, message: str) -> None:
 def test_bridge_counts_gaps_late_and_corrupt() -> None:
     cfg = load_config()
     core = BridgeCore(cfg.sensors, cfg.fsr_calibration, cfg.robot.imu.offset)
-    fits = [(s.k, s.b) for s in cfg.fsr_calibration.sensors]
+    fits = cfg.fsr_calibration.fits
     volts = tuple(voltage_from_force(3.0, k, b, 3.3, 10_000.0) for k, b in fits)
     for seq, arrival in ((0, 1.0), (1, 1.05), (4, 1.2), (5, 1.5)):
         out = core.line(format_line(Sample(seq, arrival - 1.0 if seq != 5 else 0.22, volts, (1, 0, 0, 0))), arrival)

@@ -25,7 +25,7 @@ EXIT_ABORTED = 3
 
 
 def _board(tmp_path: Path) -> ArduinoBoard:
-    fits = [(s.k, s.b) for s in CFG.fsr_calibration.sensors]
+    fits = CFG.fsr_calibration.fits
     board = ArduinoBoard(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m)
     for fsr in range(1, 21):
         board.set_load(fsr, 1.0)

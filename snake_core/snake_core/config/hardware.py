@@ -149,3 +149,8 @@ class FsrCalibration:
 
     sensors: tuple[FsrSensorFit, ...] = spec(length=2 * N_WHEELS)
     date: str = spec("", doc="when the calibration was made")
+
+    @property
+    def fits(self) -> list[tuple[float, float]]:
+        """(k, b) of each FSR in order, as the board emulators and the firmware tables take them."""
+        return [(s.k, s.b) for s in self.sensors]

@@ -22,10 +22,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Self
+from typing import TYPE_CHECKING, Any, Self
 
 from snake_hw.emulators.arduino import ArduinoBoard
 from snake_hw.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
+
+if TYPE_CHECKING:
+    from snake_core.config import SnakeConfig
 
 # What the parent may change or call: the faults the tests inject, nothing else.
 SERVO_ATTRS = frozenset({"no_reply", "bad_crc", "offline_until", "load", "late_replies", "late_by"})
@@ -48,6 +51,11 @@ class ChainSpec:
     wheel_id: int
     firmware: int = 48
 
+    @classmethod
+    def for_config(cls, path: Path, cfg: SnakeConfig) -> ChainSpec:
+        """Every pitch and yaw servo of the config and its active wheel, on the pty at ``path``."""
+        return cls(path, [*cfg.motors.pitch_ids, *cfg.motors.yaw_ids], cfg.motors.active_wheel_id)
+
 
 @dataclass(frozen=True)
 class BoardSpec:
@@ -56,6 +64,11 @@ class BoardSpec:
     v_ref: float
     r_m: float
     loads: dict[int, float] = field(default_factory=dict)  # FSR 1..20 -> N
+
+    @classmethod
+    def for_config(cls, path: Path, cfg: SnakeConfig, loads: dict[int, float] | None = None) -> BoardSpec:
+        """The config's FSR circuit and calibration on the pty at ``path``; ``loads`` FSR 1..20 -> N."""
+        return cls(path, cfg.fsr_calibration.fits, cfg.sensors.fsr.v_ref, cfg.sensors.fsr.r_m, dict(loads or {}))
 
 
 # -- the host process ---------------------------------------------------------------------------

@@ -21,7 +21,7 @@ class FsrBoard:
         self.v_ref = circuit.v_ref
         self.r_m = circuit.r_m
         self.max_force = circuit.max_force
-        self.fits = [(s.k, s.b) for s in config.fsr_calibration.sensors]
+        self.fits = config.fsr_calibration.fits
         self.noise = config.sim.noise.fsr_voltage
         self.step = config.sim.noise.fsr_voltage_step
         self.threshold = config.sim.fsr.threshold

@@ -6,8 +6,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -18,6 +16,7 @@ from snake_core.config import ConfigError, load_config
 from snake_core.urdf import BASE_LINK, TRACKWAY_FRAME
 from snake_msgs.msg import ContactForces, TerrainProfile, TrialStatus, WheelTracking
 from snake_ros import msgconv, topics
+from snake_ros.node import run as run_node
 from snake_ros.robot_state import Out, RobotStateStream, to_cdr, to_msg
 
 
@@ -81,23 +80,7 @@ class RobotStateNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node: RobotStateNode | None = None
-    try:
-        node = RobotStateNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ConfigError as exc:
-        print(f"robot_state_node: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("robot_state_node", RobotStateNode, args=args, user_errors=(ConfigError,))
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 A node that must end gracefully (the supervisor ends its trial, the recorder drains and closes its
 bag) defines ``on_interrupt(reason)``: the first SIGINT/SIGTERM calls it and the node's ``spin``
-function decides when to return; a second signal stops at once. Any other node stops at the first
-signal. KeyboardInterrupt and ExternalShutdownException (rclpy shut down from elsewhere) are a normal
+function decides when to return; a second signal stops that at once. Any other node stops at the first
+signal. Once the loop has ended, ``close`` and the node's destruction run to the end whatever signals
+come (the recorder's bag gets its summary; SIGKILL still stops anything). KeyboardInterrupt and ExternalShutdownException (rclpy shut down from elsewhere) are a normal
 end, never a traceback. Exit codes: 0 normal, 2 bad configuration or parameter (``user_errors``,
 NodeError), 1 anything unexpected (one line on stderr naming the program).
 """
@@ -69,9 +70,14 @@ def run(
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     stop = Stop()
     built: list[N] = []
+    closing = threading.Event()
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
         stop.signals.append(signum)
+        if closing.is_set():
+            # A KeyboardInterrupt here would cut a bag's close short and print a traceback (seen when
+            # a killed launcher's children got a second signal while closing, 2026-12-23).
+            return
         hook = getattr(built[0], "on_interrupt", None) if built else None
         if (hook is None and not graceful) or len(stop.signals) > 1:
             raise KeyboardInterrupt
@@ -105,6 +111,7 @@ def run(
         print(f"{program}: unexpected {type(exc).__name__}: {exc}", file=sys.stderr)
         code = EXIT_ERROR
     finally:
+        closing.set()
         try:
             if built:
                 if close is not None:

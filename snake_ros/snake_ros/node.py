@@ -4,9 +4,10 @@ A node that must end gracefully (the supervisor ends its trial, the recorder dra
 bag) defines ``on_interrupt(reason)``: the first SIGINT/SIGTERM calls it and the node's ``spin``
 function decides when to return; a second signal stops that at once. Any other node stops at the first
 signal. Once the loop has ended, ``close`` and the node's destruction run to the end whatever signals
-come (the recorder's bag gets its summary; SIGKILL still stops anything). KeyboardInterrupt and ExternalShutdownException (rclpy shut down from elsewhere) are a normal
-end, never a traceback. Exit codes: 0 normal, 2 bad configuration or parameter (``user_errors``,
-NodeError), 1 anything unexpected (one line on stderr naming the program).
+come (the recorder's bag gets its summary; SIGKILL still stops anything). KeyboardInterrupt and
+ExternalShutdownException (rclpy shut down from elsewhere) are a normal end, never a traceback. Exit
+codes: 0 normal, 2 bad configuration or parameter (``user_errors``, NodeError), 1 anything unexpected
+(one line on stderr naming the program).
 """
 
 from __future__ import annotations

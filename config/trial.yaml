@@ -14,3 +14,4 @@ trial:
   climb_contact_force: 0.3 N
   climb_last_wheel: 8       # third wheel from the tail
   climb_timeout: 300 s
+  climb_stall_time: 30 s    # no propagation for this long: the climb is stuck (chosen, 5-300 s)

@@ -63,6 +63,7 @@ class ClimbSequence:
     propagations: int = 0
     _t_phase: float | None = None
     _t_start: float | None = None
+    _t_moved: float | None = None  # the start, or the last propagation
     _armed: bool = False
     _since: float | None = None  # when the trigger wheel last changed between loaded and unloaded
     _loaded: bool | None = None
@@ -79,6 +80,7 @@ class ClimbSequence:
 
     def _propagate(self, t: float, why: str) -> None:
         self.propagations += 1
+        self._t_moved = t
         self._armed = False
         self._loaded = None
         last_joint = self.trial.climb_last_wheel - 1  # wheel k sits at joint k-1
@@ -94,7 +96,7 @@ class ClimbSequence:
 
     def update(self, t: float, joint_angles: FloatArray, wheel_forces: FloatArray) -> ClimbOutput:
         if self._t_start is None:
-            self._t_start = t
+            self._t_start = self._t_moved = t
         if t - self._t_start > self.trial.climb_timeout and self.phase is not Phase.DONE:
             raise ClimbError(
                 f"climb not finished after {self.trial.climb_timeout:.0f} s (phase {self.phase.value}, joint {self.bump_joint})"
@@ -111,6 +113,15 @@ class ClimbSequence:
                 self._armed = True
             elif pushing and self._armed and held >= PUSH_TIME:
                 self._propagate(t, f"wheel {wheel} pushing the bump")
+            assert self._t_moved is not None
+            if self.phase is Phase.PUSHING and t - self._t_moved > self.trial.climb_stall_time:
+                # the body is wedged (seen once through ROS: wheel 4 hung in the air for 180 s); the
+                # operator may trigger the propagation by hand (/climb/trigger_propagation) in a new trial
+                raise ClimbError(
+                    f"climb stalled at joint {self.bump_joint}: wheel {wheel} has not pushed the bump for "
+                    f"{t - self._t_moved:.0f} s (now {float(wheel_forces[wheel - 1]):.2f} N, needs more than "
+                    f"{self.trial.climb_contact_force:g} N)"
+                )
         if self.phase is Phase.LIFTING:
             lifted = abs(joint_angles[self.n - 1] - self.robot.active_wheel.lift_angle) < LIFT_TOLERANCE
             assert self._t_phase is not None

@@ -13,6 +13,7 @@ import ctypes
 import ctypes.util
 import json
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -28,6 +29,7 @@ from snake_bringup.monitor import Console, LogTail, Snapshot, log_event
 if TYPE_CHECKING:
     from snake_bringup.watch_node import TrialWatch
 from snake_core.config import SnakeConfig
+from snake_core.signals import TOKEN_PARAM
 from snake_hw.network import ros_environment
 
 EXIT_NO_RESULT = 4  # the supervisor's exit code when it could not write result.json
@@ -113,6 +115,9 @@ class TrialPlan:
     real_time: bool = False
     max_duration: float = 0.0
     record: bool = True
+    # the trial's command token (docs/safety.md): its commanders send it, its hardware node wants it; the
+    # prefix keeps `-p command_token:=...` a string (ROS would read all-digit hex, or 12e345, as a number)
+    token: str = field(default_factory=lambda: f"trial-{secrets.token_hex(8)}")
 
     @property
     def trial_id(self) -> str:
@@ -147,6 +152,7 @@ class TrialPlan:
         ident = trial_id(self.controller, self.case, self.seed)
         metadata = bag_metadata(ident, config, hardware=self.hardware, runner="ros", config_dir=self.config_dir)
         specs = []
+        token = {TOKEN_PARAM: self.token}
         if self.record:
             specs.append(
                 NodeSpec(
@@ -164,6 +170,7 @@ class TrialPlan:
                     "mock_hardware_node",
                     {
                         **common,
+                        **token,
                         "use_sim_time": False,
                         "case": self.case,
                         "seed": self.seed,
@@ -176,11 +183,14 @@ class TrialPlan:
             )
         else:
             # managed nodes, left unconfigured: the supervisor configures and activates them (lifecycle)
-            specs.append(NodeSpec("snake_hw", "dynamixel_bus_node", {**common, "autostart": False}))
+            specs.append(NodeSpec("snake_hw", "dynamixel_bus_node", {**common, **token, "autostart": False}))
             specs.append(NodeSpec("snake_hw", "fsr_imu_bridge_node", {**common, "autostart": False}))
-        specs.append(NodeSpec("snake_controllers", "controller_node", {**common, "controller": self.controller}))
+        specs.append(
+            NodeSpec("snake_controllers", "controller_node", {**common, **token, "controller": self.controller})
+        )
         supervisor = {
             **common,
+            **token,
             "controller": self.controller,
             "case": self.case,
             "seed": self.seed,

@@ -51,7 +51,9 @@ from snake_bringup.liveness import STREAMS, silent_stream
 from snake_controllers.params import RULES
 from snake_core.config import CASE_NAMES, ConfigError, load_config
 from snake_core.config.trial import TrialConfig
+from snake_core.signals import TOKEN_PARAM
 from snake_core.terrain import Terrain
+from snake_hw.command_guard import FAULT_FOREIGN
 from snake_msgs.msg import (
     ContactForces,
     ControllerStatus,
@@ -76,6 +78,10 @@ WATCH_GAP = 0.5  # s
 # participant every 3 s, so a node missed at first is seen within one announcement.
 CONFLICT_GRACE = 3.0  # s, wall clock
 CONFLICT_EVERY = 0.5  # s, wall clock between graph checks
+# A hardware node's foreign_commander ends the trial this long after it came, unless this node's graph
+# names the stranger first (a better reason). The joints are held meanwhile; chosen (0.2-2 s): a discovery
+# round on one PC, short beside the trial.
+FOREIGN_GRACE = 1.0  # s, wall clock
 CLOCK_LEAP = 30.0  # s of trial clock between two status ticks (0.1 s apart): only a second /clock makes that
 RECORDER_TAIL = 0.5  # s, wall clock between the trial's last status and the recorder's stop
 CONFLICT_ACK_TIMEOUT = 3.0  # s, wall clock a refused supervisor waits for the other to have its status
@@ -103,7 +109,10 @@ class SupervisorNode(Node):
         # on the robot: configure and activate the bus node and the bridge (lifecycle) before the trial;
         # false: only check that someone else did, and refuse the trial on a node left inactive
         self.declare_parameter("manage_lifecycle", True)
+        # the trial's command token, in the header of the supervisor's own commands (docs/safety.md)
+        self.declare_parameter(TOKEN_PARAM, "")
         p = self.get_parameter
+        self.token = str(p(TOKEN_PARAM).value)
         self.controller = str(p("controller").value)
         self.case = str(p("case").value)
         if self.case not in CASE_NAMES:
@@ -167,6 +176,7 @@ class SupervisorNode(Node):
         self.instance = f"trial_supervisor/{os.getpid()}-{secrets.token_hex(4)}"
         self.other_supervisor = ""
         self._complaints: dict[str, str] = {}  # component -> its latest WARN/ERROR message
+        self._foreign_evidence: tuple[str, float] | None = None  # a hardware node's foreign_commander, due at
         self.lifecycle: HardwareLifecycle | None = None
         if self.hardware == "real":
             manage = bool(p("manage_lifecycle").value)
@@ -177,6 +187,8 @@ class SupervisorNode(Node):
         # Only a climbing supervisor commands the motors, and only once it has the robot: a newcomer
         # that refuses to start must not appear among the running trial's commanders.
         self.pub_command: Any = None
+        self._torque_calls = 0  # SetTorque requests not answered yet
+        self._held_command: Any = None  # the newest climb command, sent once they are answered
         self.cli_start = self.create_client(Trigger, topics.SRV_CONTROLLER_START)
         self.cli_stop = self.create_client(Trigger, topics.SRV_CONTROLLER_STOP)
         self.cli_settle = self.create_client(Trigger, topics.SRV_TWIN_SETTLE)
@@ -218,10 +230,36 @@ class SupervisorNode(Node):
             component = name.split(":", 1)[0]
             if level >= 1:
                 self._complaints[component] = message
+            if level >= 1 and fault == FAULT_FOREIGN and component in topics.COMMANDED_NODES:
+                self._foreign_seen(component, message)
             self.execute(self.engine.handle(Diagnostic(name, level, message, fault), self.now()))
             # an ERROR names its own fault (a second bus node's port_busy comes with "unconfigured")
             if self.lifecycle is not None and component in topics.HARDWARE_NODES and level < 2:
                 self._check_lifecycle(component, {kv.key: kv.value for kv in status.values})
+
+    def _foreign_seen(self, component: str, message: str) -> None:
+        """The hardware refused a foreign command: the trial ends, named by the graph when it can say who.
+
+        The hardware sees a stranger's first sample, by its token, before this node's graph may list the
+        stranger (or ever, for a one-shot publisher); its WARN is then the evidence.
+        """
+        if self.engine.ended or self.engine.stage.name == "WAITING":
+            return
+        wall = time.monotonic()
+        self._check_graph(wall)
+        if not self.engine.ended and self._foreign_evidence is None:
+            self._foreign_evidence = (f"{component}: {message}", wall + FOREIGN_GRACE)
+            self._next_graph_check = wall  # look at the graph at every tick until then
+
+    def _end_on_foreign_evidence(self, wall: float) -> None:
+        if self._foreign_evidence is None or self.engine.ended:
+            return
+        what, due = self._foreign_evidence
+        if wall >= due:
+            self.get_logger().error(what)
+            self.execute(self.engine.handle(Conflict(what, FAULT_FOREIGN), self.now()))
+        else:
+            self._next_graph_check = wall
 
     def _check_lifecycle(self, component: str, values: dict[str, str]) -> None:
         """A hardware node that leaves active once the trial has the robot ends the trial, named."""
@@ -339,6 +377,7 @@ class SupervisorNode(Node):
             waiting = self.engine.stage.name == "WAITING"
             self._next_graph_check = wall + (0.0 if waiting else CONFLICT_EVERY)
             self._check_graph(wall)
+        self._end_on_foreign_evidence(wall)
         if self.engine.stage.name == "WAITING" and not self.engine.ended:
             self._wait_for_graph(wall)
             self._publish_status(self.now())
@@ -535,16 +574,23 @@ class SupervisorNode(Node):
                     "conditions",
                 )
             case SetTorque(names=names, enable=enable):
-                self._call(
-                    self.cli_torque,
-                    SetTorqueSrv.Request(name=list(names), enable=enable),
-                    lambda r: self._report(Done(action, r is not None and r.success, _why(r))),
-                    "torque",
-                )
+                self._torque_calls += 1
+
+                def answered(r: Any) -> None:
+                    self._torque_calls -= 1
+                    self._report(Done(action, r is not None and r.success, _why(r)))
+                    if self._torque_calls == 0 and self._held_command is not None:
+                        command, self._held_command = self._held_command, None
+                        self._publish_command(command)
+
+                self._call(self.cli_torque, SetTorqueSrv.Request(name=list(names), enable=enable), answered, "torque")
             case Command(command=command):
-                if self.pub_command is None:
-                    self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
-                self.pub_command.publish(msgconv.command_to_msg(command))
+                if self._torque_calls:
+                    # the climb's goals for a new torque pattern go out once the pattern is applied, as in
+                    # process: the lockstep twin then steps with both, never a period with the goals alone
+                    self._held_command = command
+                    return
+                self._publish_command(command)
             case StartController():
 
                 def started(response: Any) -> None:
@@ -602,6 +648,11 @@ class SupervisorNode(Node):
         msg = msgconv.trial_status_to_msg(t, self.trial_id, self.controller, self.case, self.engine.status(t))
         msg.header.frame_id = self.instance
         self.pub_status.publish(msg)
+
+    def _publish_command(self, command: Any) -> None:
+        if self.pub_command is None:
+            self.pub_command = self.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.COMMAND_QOS)
+        self.pub_command.publish(msgconv.command_to_msg(command, self.token))
 
     def _call(self, client: Any, request: Any, then: Callable[[Any], None] | None, what: str) -> None:
         """Call a service; ``then`` gets the response, or None when the service is not there."""

@@ -17,6 +17,7 @@ from snake_controllers.base import Controller, build_controller
 from snake_controllers.loop import ControllerLoop, ControllerState
 from snake_controllers.params import GAINS
 from snake_core.config import ConfigError, load_config
+from snake_core.signals import TOKEN_PARAM
 from snake_msgs.msg import ContactForces, ControllerStatus, LinkPitches, MotorCommand, MotorStates
 from snake_ros import msgconv, node, topics
 from snake_ros.params import ParameterSection
@@ -34,6 +35,8 @@ class ControllerNode(Node):
             ParameterDescriptor(read_only=True, description="registered controller name (snake controllers)"),
         )
         self.declare_parameter("autostart", False)
+        # the trial's command token (docs/safety.md): the hardware node refuses a command without it
+        self.token = str(self.declare_parameter(TOKEN_PARAM, "", ParameterDescriptor(read_only=True)).value)
         directory = self.get_parameter("config_dir").value
         self.config = load_config(Path(directory) if directory else None)
         name = self.get_parameter("controller").value or self.config.controllers.default
@@ -108,9 +111,10 @@ class ControllerNode(Node):
             self.get_logger().error(tick.reason)
         # lockstep (docs/interfaces.md): the command first, then the status, both stamped with the tick
         if tick.command is None:
-            self.cmd_pub.publish(MotorCommand(header=msgconv.header(tick.t)))  # no joints: nothing to hold yet
+            # no joints: nothing to hold yet
+            self.cmd_pub.publish(MotorCommand(header=msgconv.header(tick.t, self.token)))
         else:
-            self.cmd_pub.publish(msgconv.command_to_msg(tick.command.to_joint_command(tick.t)))
+            self.cmd_pub.publish(msgconv.command_to_msg(tick.command.to_joint_command(tick.t), self.token))
         self.status_pub.publish(msgconv.controller_status_to_msg(self.name, tick))
 
 

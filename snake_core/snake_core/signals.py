@@ -21,6 +21,10 @@ MODE_CURRENT = 0
 MODE_VELOCITY = 1
 MODE_POSITION = 3
 MODES = (MODE_CURRENT, MODE_VELOCITY, MODE_POSITION)
+# The ROS parameter of the controller, supervisor, bus and mock nodes that holds the trial's command token:
+# its commanders put it in every MotorCommand's header.frame_id, its hardware node refuses a command
+# without it (docs/safety.md, "Whose commands").
+TOKEN_PARAM = "command_token"
 
 # Hardware Error Status (addr 70) bits
 HW_ERROR_INPUT_VOLTAGE = 1 << 0

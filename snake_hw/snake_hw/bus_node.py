@@ -25,8 +25,8 @@ from rclpy.utilities import ok
 from sensor_msgs.msg import JointState
 
 from snake_core.config import ConfigError, load_config
-from snake_core.signals import JointCommand
-from snake_hw.command_guard import CommandGuard, qualified
+from snake_core.signals import TOKEN_PARAM, JointCommand
+from snake_hw.command_guard import FAULT_FOREIGN, CommandGuard, qualified
 from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.client import FAULT_PORT_BUSY, FAULT_PORT_LOST, BusError, DynamixelBus, wire_bytes_per_cycle
 from snake_hw.node_params import ParamError, check_period, check_rate, check_timeout, declare_number, string_list
@@ -78,13 +78,14 @@ class BusNode(LifecycleNode):
         self.diag_period = check_period("diagnostics_period", declare_number(self, "diagnostics_period", 1.0))
         timeout = check_timeout("command_timeout", declare_number(self, "command_timeout", 0.0))
         commanders = string_list("commanders", self.declare_parameter("commanders", list(topics.COMMANDERS)).value)
+        token = str(self.declare_parameter(TOKEN_PARAM, "").value)
         self.autostart = bool(self.declare_parameter("autostart", True).value)
         self.autostart_pending = self.autostart  # autostart has not activated the node yet
         cfg = load_config(Path(config_dir) if config_dir else None)
         self.cfg = cfg.motors
         self.bus = DynamixelBus(cfg.motors, cfg.robot, port=port or None, log=self.get_logger().info)
         self.rate = self._allowed_rate(rate or cfg.motors.rate)
-        self.guard = CommandGuard(timeout or cfg.motors.command_timeout, commanders)
+        self.guard = CommandGuard(timeout or cfg.motors.command_timeout, commanders, token=token)
         self.state_pub = self.create_publisher(MotorStates, topics.MOTOR_STATES, topics.DATA_QOS)
         self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.DATA_QOS)
         self.pitch_names = cfg.robot.pitch_names
@@ -236,6 +237,8 @@ class BusNode(LifecycleNode):
     def _on_command(self, msg: MotorCommand) -> None:
         if self.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
             self._check_commanders()  # a new publisher: judge it before taking its command
+        if self._stray(msg.header.frame_id):
+            return
         if not self.active.is_set():
             return  # inactive: the servos hold; commands mean nothing until activate
         cmd = command_from_msg(msg)
@@ -251,6 +254,19 @@ class BusNode(LifecycleNode):
                 return
             for name, mode, goal in zip(cmd.name, cmd.mode, cmd.goal, strict=True):
                 self.pending[name] = (int(mode), float(goal))
+
+    def _stray(self, token: str) -> bool:
+        """A command without the trial's token: refused, and every joint held when the refusal begins."""
+        with self.lock:
+            now = self.now()
+            began = not self.guard.stray_active(now)
+            stray = self.guard.check_token(token, now)
+            if stray and began:
+                self.hold_now = True
+        if stray and began:
+            self.get_logger().error(f"{stray}; every joint held")
+            self.publish_diagnostics()
+        return bool(stray)
 
     def _submit(self, fn: Callable[[], Any], timeout: float = 5.0) -> Any:
         job = _Job(fn)
@@ -411,13 +427,14 @@ class BusNode(LifecycleNode):
         """The fault of the moment (code, message, level 2 ERROR: the trial must end, 1 WARN), or ('', '', 0)."""
         if self.bus_problem:
             return self.bus_fault or FAULT_PORT_LOST, self.bus_problem, 2
+        with self.lock:
+            verdict = self.guard.verdict(self.now())
         if not self.active.is_set():
-            return "", "", 0
+            # a stranger commanding an inactive node (the trial has just ended) is still worth naming
+            return (verdict.fault, verdict.message, 1) if verdict.fault == FAULT_FOREIGN else ("", "", 0)
         faults = self.bus.faults()
         if faults:
             return (*faults[0], 2)
-        with self.lock:
-            verdict = self.guard.verdict(self.now())
         return verdict.fault, verdict.message, (2 if verdict.error else 1) if verdict.fault else 0
 
     def _statuses(self) -> list[DiagnosticStatus]:

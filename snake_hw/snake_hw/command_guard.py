@@ -15,6 +15,10 @@ FAULT_TIMEOUT = "command_timeout"
 ERROR_AFTER = 1.0  # s of the node's clock
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the rmw graph says of a writer whose participant is not yet discovered
 FAULT_FOREIGN = "foreign_commander"
+# After a command without the trial's token every command is refused for this long after the last one:
+# a stranger that publishes once still leaves every joint held for a second, and the supervisor time to
+# end the trial on the WARN. Chosen (0.5-5 s): long against a 20-100 ms command period, short for a bench.
+STRAY_HOLD = 1.0  # s of the node's clock
 
 
 class CommandGuardError(Exception):
@@ -45,7 +49,9 @@ class CommandGuard:
     current-mode joint too: holding never means keeping a current). Commands are taken only while
     every publisher of the command topic is one of ``commanders`` (one node each); a foreign or
     duplicate publisher makes the guard refuse every command until it is gone, so the joints fall
-    back to hold within the timeout.
+    back to hold within the timeout. With a ``token`` (the trial's, docs/safety.md) a command must
+    also carry it: the graph names a new writer only some time after its first samples can arrive,
+    and the token judges each sample itself.
     """
 
     timeout: float
@@ -61,6 +67,9 @@ class CommandGuard:
     timeouts: int = 0
     timed_out_at: float = -math.inf
     held_since: float = math.inf  # node time the current run of held joints began
+    token: str = ""  # the trial's command token; '' judges the senders by the graph alone
+    stray: str = ""  # the last command without the token, described
+    stray_until: float = -math.inf  # node time until which every command is refused because of it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timeout) and self.timeout > 0.0):
@@ -80,19 +89,39 @@ class CommandGuard:
         doubles = sorted(n for n, k in counts.items() if k > 1 and n in self.commanders)
         problem = ""
         if strangers:
-            problem = f"commands refused: {', '.join(strangers)} publish(es) motor commands (allowed: "
+            problem = f"foreign commands refused: {', '.join(strangers)} publish(es) motor commands (allowed: "
             problem += f"{', '.join(self.commanders)})"
         elif doubles:
-            problem = f"commands refused: {', '.join(f'{counts[n]} nodes named {n}' for n in doubles)} publish motor "
+            problem = (
+                f"foreign commands refused: {', '.join(f'{counts[n]} nodes named {n}' for n in doubles)} publish motor "
+            )
             problem += "commands (a second trial on this robot?)"
         self.foreign = problem
         return problem
+
+    def check_token(self, token: str, now: float) -> str:
+        """'' for a command of this trial; otherwise why not, and every command is refused for STRAY_HOLD s.
+
+        The caller holds every joint when the refusal begins (``stray_active`` was False before the call).
+        """
+        if not self.token or token == self.token:
+            return ""
+        self.refused += 1
+        self.stray_until = now + STRAY_HOLD
+        shown = repr(token) if len(token) <= 40 else repr(token[:37] + "...")
+        self.stray = f"foreign commands refused: a motor command without this trial's command token (frame_id {shown})"
+        return self.stray
+
+    def stray_active(self, now: float) -> bool:
+        """A command without the token came less than STRAY_HOLD s ago."""
+        return now < self.stray_until
 
     # ---- goals
 
     def accept(self, cmd: JointCommand, now: float) -> bool:
         """Take a command's joints as fresh at ``now``; False (and counted) when commands are refused."""
-        if self.foreign or self.unknown:  # an unnamed new publisher may be anyone: wait for its name
+        # an unnamed new publisher may be anyone: wait for its name
+        if self.foreign or self.unknown or self.stray_active(now):
             self.refused += 1
             return False
         for name, mode, goal in zip(cmd.name, cmd.mode, cmd.goal, strict=True):
@@ -127,6 +156,8 @@ class CommandGuard:
         """The guard's fault for /diagnostics; a foreign commander is WARN (the supervisor names the conflict)."""
         if self.foreign:
             return GuardVerdict(FAULT_FOREIGN, self.foreign, tuple(sorted(self.held)))
+        if self.stray_active(now):
+            return GuardVerdict(FAULT_FOREIGN, f"{self.stray}; every joint held", tuple(sorted(self.held)))
         if self.held - self.parked:
             names = sorted(self.held - self.parked)
             shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")

@@ -19,7 +19,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from snake_core.config import ConfigError, SnakeConfig, load_config
-from snake_core.signals import MODE_POSITION, JointCommand
+from snake_core.signals import MODE_POSITION, TOKEN_PARAM, JointCommand
 from snake_hw.command_guard import CommandGuard, qualified
 from snake_hw.twin import Twin, TwinError
 from snake_msgs.msg import (
@@ -110,6 +110,7 @@ class MockHardware:
         lockstep: bool,
         rtf: float,
         commanders: tuple[str, ...] = topics.COMMANDERS,
+        token: str = "",
     ) -> None:
         self.node = node
         self.config = config
@@ -133,7 +134,7 @@ class MockHardware:
         self.wall_start = time.monotonic()
         self.sim_start = twin.time
         # contract 4: the same guard as the bus node, on the twin's clock
-        self.guard = CommandGuard(config.motors.command_timeout, commanders)
+        self.guard = CommandGuard(config.motors.command_timeout, commanders, token=token)
         self.publisher_count = -1
         self.next_graph_check = 0.0
         self.last_verdict = ""
@@ -199,6 +200,14 @@ class MockHardware:
     def on_command(self, msg: MotorCommand) -> None:
         if self.node.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
             self.check_commanders()
+        began = not self.guard.stray_active(self.twin.time)
+        stray = self.guard.check_token(msg.header.frame_id, self.twin.time)
+        if stray:  # not the trial's: it neither moves a joint nor paces the lockstep
+            if began:
+                self.node.get_logger().error(f"{stray}; every joint held")
+                self.hold(self.guard.hold_all())
+                self.publish_diagnostics()
+            return
         stamp = self.stamp_of(msg.header.stamp, topics.MOTOR_COMMANDS)
         if self.clock_conflict:
             # which commander reads which clock is not known: none moves a joint until the next settle
@@ -447,7 +456,7 @@ class MockHardware:
 
 def _build(hw: list[MockHardware]) -> Node:
     """The node and its twin from the parameters; NodeError names a bad one."""
-    node = Node("mock_hardware")
+    node = Node(topics.MOCK_NODE)
     case = node.declare_parameter("case", "i").value
     seed = int(node.declare_parameter("seed", -1).value)
     config_dir = str(node.declare_parameter("config_dir", "").value)
@@ -458,6 +467,7 @@ def _build(hw: list[MockHardware]) -> Node:
     placement = str(node.declare_parameter("placement", "trackway").value)
     node.declare_parameter("duration", 0.0)
     commanders = tuple(str(c) for c in node.declare_parameter("commanders", list(topics.COMMANDERS)).value)
+    token = str(node.declare_parameter(TOKEN_PARAM, "").value)
     try:
         config = load_config(Path(config_dir) if config_dir else None)
     except ConfigError as exc:
@@ -481,7 +491,7 @@ def _build(hw: list[MockHardware]) -> Node:
             f"case {case}: settled and torque on at t = {twin.time:.2f} s; initial shape (rad) "
             + json.dumps([round(float(v), 4) for v in shape])
         )
-    mock = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf, commanders=commanders)
+    mock = MockHardware(node, config, twin, lockstep=lockstep, rtf=rtf, commanders=commanders, token=token)
     mock.started = auto_start or climbing
     hw.append(mock)
     return node

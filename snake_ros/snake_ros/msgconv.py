@@ -131,9 +131,10 @@ def imu_from_msg(m: Imu) -> ImuReading:
     )
 
 
-def command_to_msg(c: JointCommand) -> MotorCommand:
+def command_to_msg(c: JointCommand, token: str = "") -> MotorCommand:
+    """``token``: the trial's command token, carried in header.frame_id (docs/safety.md)."""
     return MotorCommand(
-        header=header(c.stamp),
+        header=header(c.stamp, token),
         name=list(c.name),
         mode=[int(m) for m in c.mode],
         goal=c.goal.astype(float).tolist(),

@@ -39,6 +39,9 @@ TERRAIN_MARKERS = "/markers/terrain"
 BUS_NODE = "dynamixel_bus"
 BRIDGE_NODE = "fsr_imu_bridge"
 HARDWARE_NODES = (BUS_NODE, BRIDGE_NODE)
+MOCK_NODE = "mock_hardware"
+# The nodes that take MOTOR_COMMANDS and judge their senders (the command guard, docs/safety.md).
+COMMANDED_NODES = (BUS_NODE, MOCK_NODE)
 
 # QoS by role (docs/interfaces.md, "QoS"). Every profile is reliable: a real-time consumer here
 # would rather wait a cycle than lose one (the lockstep twin counts the controller's replies), and a

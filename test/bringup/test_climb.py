@@ -88,6 +88,18 @@ def test_climb_timeout(config: SnakeConfig) -> None:
         seq.update(config.trial.climb_timeout + 1.0, np.zeros(10), np.zeros(10))
 
 
+def test_a_climb_that_stops_propagating_ends_named(config: SnakeConfig) -> None:
+    seq = ClimbSequence(config.robot, config.trial)
+    stall = config.trial.climb_stall_time
+    seq.update(0.0, np.zeros(10), np.zeros(10))
+    seq.trigger(1.0)  # propagated to joint 2: the stall is counted from here
+    assert seq.update(1.0 + stall - 0.1, np.zeros(10), np.zeros(10)).phase is Phase.PUSHING
+    with pytest.raises(
+        ClimbError, match=rf"stalled at joint 2: wheel 3 has not pushed the bump for {stall:.0f} s \(now 0.00 N"
+    ):
+        seq.update(1.0 + stall + 0.1, np.zeros(10), np.zeros(10))
+
+
 def test_lift_gives_up_waiting_after_a_timeout(config: SnakeConfig) -> None:
     seq = ClimbSequence(config.robot, config.trial, bump_joint=7)
     seq.trigger(0.0)

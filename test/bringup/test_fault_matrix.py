@@ -37,6 +37,7 @@ BIN = Path(sys.executable).parent
 STRANGER = Path(__file__).with_name("_stranger.py")
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 CFG_IDS = tuple(load_config(REPO_CONFIG).motors.pitch_ids)  # the copies change paths and domain only
+PITCH_NAMES = tuple(load_config(REPO_CONFIG).robot.pitch_names)
 # An injection returns the moment its fault began when that is after the call (a process that must start
 # first), else None: the fault began at the call.
 Inject = Callable[["Trial"], float | None]
@@ -61,6 +62,7 @@ class Watcher:
         self.diagnostics: list[tuple[float, Any]] = []
         self.status: Any = None
         self.states: Any = None
+        self.modes: dict[str, set[int]] = {}  # every operating mode /motor_states showed, by joint
         q = topics.SUB_QOS
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._diag, q)
         self.node.create_subscription(TrialStatus, topics.TRIAL_STATUS, self._status, q)
@@ -85,6 +87,9 @@ class Watcher:
 
     def _states(self, msg: Any) -> None:
         self.states = msg
+        with self.lock:
+            for name, mode in zip(msg.name, msg.operating_mode, strict=False):
+                self.modes.setdefault(name, set()).add(int(mode))
 
     def faults(self, since: float) -> list[tuple[float, str, str]]:
         """(arrival, status name, fault code) of every WARN or ERROR status with a fault since ``since``."""
@@ -217,6 +222,8 @@ def run_fault(
     diag: str | None = None,
     fault: tuple[str, ...] = (),
     max_duration: float = 20.0,
+    untouched: str = "",
+    met: str = "",
 ) -> dict[str, float]:
     """Start the trial, inject once RUNNING, wait for the end; assert reason, /diagnostics and the safe state."""
     args = [str(BIN / "snake"), "trial", "--controller", controller, "--case", "i", "--hardware", trial.hardware]
@@ -226,7 +233,7 @@ def run_fault(
         args += ["--start", "none"]
     trial.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        return _inject_and_judge(trial, inject, reason, diag, fault)
+        return _inject_and_judge(trial, inject, reason, diag, fault, untouched, met)
     finally:
         _stop(trial)
 
@@ -249,7 +256,13 @@ def _stop(trial: Trial) -> None:
 
 
 def _inject_and_judge(
-    trial: Trial, inject: Inject, reason: tuple[str, ...], diag: str | None, fault: tuple[str, ...]
+    trial: Trial,
+    inject: Inject,
+    reason: tuple[str, ...],
+    diag: str | None,
+    fault: tuple[str, ...],
+    untouched: str,
+    met: str,
 ) -> dict[str, float]:
     assert trial.process is not None
     w = trial.watcher
@@ -269,6 +282,13 @@ def _inject_and_judge(
         return _stamp(w.states) if trial.devices is None and w.states is not None else None
 
     sim_fault = twin_time()
+    # the joint a stranger commands keeps the trial's position mode throughout: watched from here on by
+    # every mode the bus writes to its servo (addr 11) or the twin reports, however short it lasted
+    untouched_id = CFG_IDS[PITCH_NAMES.index(untouched)] if untouched else 0
+    if untouched_id and trial.devices is not None:
+        trial.devices.set_servo(untouched_id, "mode_writes", [])
+    with w.lock:
+        w.modes.clear()
     began = inject(trial)
     if began is not None:
         t_fault, sim_fault = began, twin_time()
@@ -295,8 +315,16 @@ def _inject_and_judge(
     # the code result.json names (contract 1; the engine's own for a node death or a conflict)
     assert any(str(result.get("fault", "")).startswith(f) for f in fault), (result["reason"], result.get("fault"))
     figures = {"ended_after_s": t_end - t_fault}
-    if diag is not None:
-        seen = [f for f in w.faults(t_fault - 0.2) if f[2].startswith(diag)]
+    seen = [f for f in w.faults(t_fault - 0.2) if diag is not None and f[2].startswith(diag)]
+    if met and not seen:
+        # a stranger the supervisor names first can end the trial, and the hardware node with it, before
+        # any of its samples or its graph entry reach the hardware node: then there was nothing to report
+        logs = [*trial.out.glob("*/logs/dynamixel_bus_node.log"), *trial.out.glob("*/logs/mock_hardware_node.log")]
+        assert logs, "no hardware node log"
+        told = [p.name for p in logs if met in p.read_text(errors="replace")]
+        assert not told, f"{told} logged {met!r} but /diagnostics never said {diag}: {w.faults(0.0)[-10:]}"
+        figures["hardware_met_it"] = 0.0
+    elif diag is not None:
         assert seen, (diag, w.faults(0.0)[-10:])
         figures["diagnostics_after_s"] = max(0.0, seen[0][0] - t_fault)
     assert safe_at is not None and safe_at - t_fault <= SAFE_WITHIN, why
@@ -304,6 +332,13 @@ def _inject_and_judge(
     # still safe once everything stopped: the watchdog armed (or tripped) on every servo with torque
     if trial.devices is not None:
         assert not _servos_safe(trial.devices, ids), _servos_safe(trial.devices, ids)
+    if untouched and trial.devices is not None:
+        writes = trial.devices.servos([untouched_id])[0].mode_writes
+        assert set(writes) <= {3}, f"{untouched} (ID {untouched_id}) was switched to modes {writes}"
+    elif untouched:
+        with w.lock:
+            modes = set(w.modes.get(untouched, set()))
+        assert modes <= {3}, f"{untouched} reported modes {sorted(modes)}"
     return figures
 
 
@@ -456,7 +491,11 @@ ROBOT_CASES: dict[str, tuple[Inject, dict[str, Any]]] = {
     ),
     # the second node's start-up and its last words (up to 12 s, docs/safety.md) fit in the trial
     "second_bus_node": (_second_bus_node, _case("dynamixel_bus", "port_busy", "port_busy", max_duration=40.0)),
-    "foreign_publisher": (_stranger("motor_commands"), _case("foreign", "foreign_commander", "foreign_commander")),
+    # the stranger's 1.5 A goal for pitch_3 reaches no servo, even before the graph lists it (the token)
+    "foreign_publisher": (
+        _stranger("motor_commands"),
+        _case("foreign", "foreign_commander", "foreign_commander", untouched="pitch_3", met="foreign commands refused"),
+    ),
     "second_clock": (_stranger("clock"), _case("/clock", "second_clock")),
 }
 
@@ -481,7 +520,11 @@ TWIN_CASES: dict[str, tuple[Inject, dict[str, Any]]] = {
             ("second trial supervisor", "2 nodes named /trial_supervisor"), ("second_supervisor", "foreign_commander")
         ),
     ),
-    "foreign_publisher": (_stranger("motor_commands"), _case("foreign", "foreign_commander", "foreign_commander")),
+    # the stranger's 1.5 A goal for pitch_3 reaches no servo, even before the graph lists it (the token)
+    "foreign_publisher": (
+        _stranger("motor_commands"),
+        _case("foreign", "foreign_commander", "foreign_commander", untouched="pitch_3", met="foreign commands refused"),
+    ),
     "second_clock": (_stranger("clock"), _case("/clock", "second_clock")),
 }
 

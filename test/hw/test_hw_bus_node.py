@@ -301,6 +301,55 @@ def test_a_foreign_commander_is_refused_and_named(listener, start_node, chain, c
         intruder.destroy_node()
 
 
+def test_a_command_without_the_trial_token_never_reaches_a_servo(listener, start_node, chain, config_copy) -> None:
+    """From an allowed node name, so the graph sees nothing wrong: a stranger's first samples look like this."""
+    _bus(start_node, chain, config_copy, command_token="trial-abc")
+    assert _valid_state(listener)
+    s3 = chain.servo(PITCH[2])
+
+    def send(token: str, mode: int, goal: float) -> None:
+        msg = MotorCommand(name=["pitch_3"], mode=[mode], goal=[goal])
+        msg.header.frame_id = token
+        listener.commands.publish(msg)
+
+    def faults(since: float) -> list[tuple[str, object]]:
+        out = []
+        for s in listener.statuses("dynamixel_bus: loop", since):
+            code = next((kv.value for kv in s.values if kv.key == "fault"), "")
+            out.append((code, s))
+        return out
+
+    def foreign(since: float) -> list:
+        return [s for code, s in faults(since) if code == "foreign_commander"]
+
+    # the trial's own position goal is taken (and the subscription has matched)
+    for _ in range(50):
+        send("trial-abc", 3, 0.2)
+        if s3.get(ct.GOAL_POSITION, 4, signed=True) != 2048:
+            break
+        time.sleep(0.05)
+    assert s3.get(ct.GOAL_POSITION, 4, signed=True) != 2048, "the trial's command was not taken"
+    s3.mode_writes.clear()
+    t0 = time.monotonic()
+    deadline = t0 + 1.5
+    while time.monotonic() < deadline:  # a stranger's current goal, and a second trial's
+        send("" if time.monotonic() < t0 + 1.0 else "trial-xyz", 0, 1.0)
+        time.sleep(0.02)
+    assert 0 not in s3.mode_writes and s3.table[ct.OPERATING_MODE] == 3, s3.mode_writes
+    seen = listener.wait_for(lambda: foreign(t0), 3.0)
+    assert seen and "command token" in seen[0].message, [s.message for s in listener.statuses("dynamixel_bus: loop")]
+    assert seen[0].level == b"\x01"  # WARN: the supervisor names the conflict and ends the trial
+    # a second after the last stranger's command the refusal ends (the joint stays held: a command timeout)
+    t1 = time.monotonic()
+    assert listener.wait_for(lambda: [c for c, _s in faults(t1) if c != "foreign_commander"], 5.0)
+    for _ in range(50):
+        send("trial-abc", 0, 0.1)
+        if s3.table[ct.OPERATING_MODE] == 0:
+            break
+        time.sleep(0.05)
+    assert s3.table[ct.OPERATING_MODE] == 0, "the trial's own current goal was refused after the stranger left"
+
+
 def test_a_second_bus_node_on_the_port_is_refused(listener, start_node, chain, config_copy) -> None:
     _bus(start_node, chain, config_copy)
     assert _valid_state(listener)

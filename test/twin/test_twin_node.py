@@ -35,6 +35,8 @@ SIM_SECONDS = 3.0
 class TinyController:
     """Acts as the controller node does in lockstep: on each /clock tick, command first, status second."""
 
+    token = ""  # the trial's command token it sends (none, like a bench's own commander)
+
     def __init__(self, node: Node, goal: float) -> None:
         self.node = node
         self.goal = goal
@@ -59,7 +61,10 @@ class TinyController:
         stamp = msgconv.from_time(msg.clock)
         self.cmd_pub.publish(
             MotorCommand(
-                header=msgconv.header(stamp), name=["pitch_1"], mode=[MotorCommand.MODE_POSITION], goal=[self.goal]
+                header=msgconv.header(stamp, self.token),
+                name=["pitch_1"],
+                mode=[MotorCommand.MODE_POSITION],
+                goal=[self.goal],
             )
         )
         self.status_pub.publish(
@@ -100,8 +105,8 @@ def make_rig(ros_context: Any) -> Iterator[Callable[[Any, type[TinyController]],
     """
     made: list[Rig] = []
 
-    def build(config: Any, commander: type[TinyController]) -> Rig:
-        made.append(rig(ros_context, config, commander))
+    def build(config: Any, commander: type[TinyController], token: str = "") -> Rig:
+        made.append(rig(ros_context, config, commander, token))
         return made[-1]
 
     try:
@@ -113,12 +118,12 @@ def make_rig(ros_context: Any) -> Iterator[Callable[[Any, type[TinyController]],
                 node.destroy_node()
 
 
-def rig(ros_context: Any, config: Any, commander: type[TinyController]) -> Rig:
+def rig(ros_context: Any, config: Any, commander: type[TinyController], token: str = "") -> Rig:
     twin = Twin(config, "i", seed=3)
     shape = twin.start()
     twin.read()
     mock_node = Node("mock_hardware", context=ros_context)
-    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0, commanders=("/tiny_controller",))
+    hw = MockHardware(mock_node, config, twin, lockstep=True, rtf=1.0, commanders=("/tiny_controller",), token=token)
     mock_exec = SingleThreadedExecutor(context=ros_context)
     mock_exec.add_node(mock_node)
     test_node = Node("tiny_controller", context=ros_context)
@@ -257,3 +262,48 @@ def test_a_commander_on_another_clock_is_held_and_named(make_rig: Any) -> None:
     assert hw.guard.refused >= 25
     position = ctrl.received[topics.MOTOR_STATES][-1].position[0]
     assert abs(position - shape[0]) < 0.05
+
+
+class TrialController(TinyController):
+    token = "trial-abc"
+
+
+def _run_briefly(r: Rig, seconds: float) -> None:
+    runner = threading.Thread(target=r.hw.run, args=(r.mock_exec, seconds), daemon=True)
+    runner.start()
+    deadline = time.monotonic() + 60.0
+    while runner.is_alive() and time.monotonic() < deadline:
+        r.test_exec.spin_once(timeout_sec=0.02)
+    runner.join(timeout=5.0)
+    assert not runner.is_alive()
+    for _ in range(20):
+        r.test_exec.spin_once(timeout_sec=0.02)
+
+
+@pytest.mark.parametrize("commander", [TrialController, TinyController], ids=["with_token", "without_token"])
+def test_only_commands_with_the_trial_token_move_a_joint(make_rig: Any, commander: type[TinyController]) -> None:
+    """The graph finds nothing wrong (an allowed name): the token alone tells a stranger's first samples."""
+    import dataclasses
+
+    config = load_config()
+    config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, lockstep_timeout=0.05))
+    r = make_rig(config, commander, token="trial-abc")
+    _run_briefly(r, 1.0)
+    position = r.ctrl.received[topics.MOTOR_STATES][-1].position[0]
+    warned = [
+        s
+        for d in r.ctrl.received[topics.DIAGNOSTICS]
+        for s in d.status
+        if s.name == "mock_hardware: twin"
+        and s.level == DiagnosticStatus.WARN
+        and {kv.key: kv.value for kv in s.values}.get("fault") == "foreign_commander"
+    ]
+    if commander is TrialController:
+        assert position == pytest.approx(r.ctrl.goal, abs=0.1) and not warned and r.hw.guard.refused == 0
+        assert r.hw.lockstep_timeouts == 0
+        return
+    assert abs(position - r.shape[0]) < 0.05  # held at the start shape, not at the goal 0.3 rad away
+    assert warned and "command token" in warned[0].message
+    assert r.hw.guard.refused >= 80
+    # a refused command does not pace the lockstep either: each period waited for the trial's commander
+    assert r.hw.lockstep_timeouts >= 80

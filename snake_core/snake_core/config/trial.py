@@ -41,3 +41,7 @@ class TrialConfig:
         8, ge=2, le=10, doc="S2.2: the climb ends when this wheel (third from the tail) touches the bump"
     )
     climb_timeout: float = spec(300.0, unit="s", gt=0.0, doc="the climb is abandoned after this long")
+    # chosen: the twin's climbs propagate every 1.4-6.6 s (cases i, ii, iv, seed 0); 30 s is five such gaps
+    climb_stall_time: float = spec(
+        30.0, unit="s", ge=5.0, le=300.0, doc="S2.2: no propagation this long ends the climb"
+    )

@@ -60,6 +60,8 @@ class EmulatedServo:
     load: float = 0.0  # A, an external load's current draw in position mode
     late_replies: int = 0  # the next N status packets leave late_by s late (a starved or slow bus)
     late_by: float = 0.08
+    # every Operating Mode (addr 11) the bus wrote, in order: a test sees a mode that lasted one cycle
+    mode_writes: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.factory()
@@ -274,6 +276,8 @@ class DynamixelChain(EmulatedDevice):
         if address == ct.TORQUE_ENABLE and data[0] and s.hardware_error:
             return ERR_RESULT_FAIL  # torque stays off until a reboot clears the hardware error
         s.table[address : address + len(data)] = data
+        if address <= ct.OPERATING_MODE < address + len(data):
+            s.mode_writes.append(data[ct.OPERATING_MODE - address])
         return 0
 
     def _handle_sync(self, p: Packet, now: float) -> None:

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from snake_core.config import SnakeConfig
 
 # What the parent may change or call: the faults the tests inject, nothing else.
-SERVO_ATTRS = frozenset({"no_reply", "bad_crc", "offline_until", "load", "late_replies", "late_by"})
+SERVO_ATTRS = frozenset({"no_reply", "bad_crc", "offline_until", "load", "late_replies", "late_by", "mode_writes"})
 SERVO_METHODS = frozenset({"overload", "overheat"})
 DEVICE_METHODS = frozenset({"pull_cable", "plug_cable"})
 BOARD_METHODS = DEVICE_METHODS | {"set_load", "set_imu_pitch"}
@@ -80,7 +80,7 @@ def _handle(req: dict[str, Any], chain: DynamixelChain | None, board: ArduinoBoa
         if chain is None:
             raise HostError("no chain")
         return [
-            {"id": s.id, "table": bytes(s.table).hex(), "position": s.position}
+            {"id": s.id, "table": bytes(s.table).hex(), "position": s.position, "mode_writes": s.mode_writes}
             for s in (chain.servo(int(i)) for i in req["ids"])
         ]
     if op == "servo_set":
@@ -263,6 +263,7 @@ class EmulatorHost:
             s = EmulatedServo(int(entry["id"]))
             s.table[:] = bytes.fromhex(entry["table"])
             s.position = float(entry["position"])
+            s.mode_writes = [int(m) for m in entry["mode_writes"]]
             out.append(s)
         return out
 

@@ -69,3 +69,16 @@ def test_a_refused_request_leaves_the_host_up_and_a_dead_host_is_named(tmp_path:
             host.servos([IDS[0]])
     finally:
         host.stop()
+
+
+def test_the_host_runs_ahead_of_the_nodes_where_it_may(tmp_path: Path) -> None:
+    # devices on the robot are hardware of their own: a loaded machine must not starve their emulators
+    import os
+
+    mine = os.getpriority(os.PRIO_PROCESS, 0)
+    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
+        theirs = os.getpriority(os.PRIO_PROCESS, host.pid)
+    if os.geteuid() == 0:  # CI and this machine run as root (the full-disk row mounts a tmpfs too)
+        assert theirs == max(-20, mine - 10)
+    else:
+        assert theirs == mine

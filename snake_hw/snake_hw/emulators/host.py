@@ -13,6 +13,7 @@ from its stdout: ``{"op": ...}`` in, ``{"ok": true, "value": ...}`` or ``{"ok": 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -113,8 +114,22 @@ def _handle(req: dict[str, Any], chain: DynamixelChain | None, board: ArduinoBoa
     raise HostError(f"unknown op {op!r}")
 
 
+def _raise_priority() -> None:
+    """Nice -10 where allowed (root, as in CI), else nothing.
+
+    On the robot the servos and the board are hardware of their own that nothing on the PC can starve.
+    Here they share the cores, and a loaded `make test` starved this process for about a second
+    (2026-12-24: the board silent for 1 s and a servo's Bus Watchdog tripped in the stale-commander
+    row, as the controller switched seven servos to current mode). A higher priority keeps the
+    emulated devices running as devices do; the host is light (20 servos at 31 Hz, a 23 Hz board).
+    """
+    with contextlib.suppress(OSError):
+        os.nice(-10)
+
+
 def serve(lines: Any, out: Any) -> int:
     """The host: read the spec, run the devices, answer requests until "stop" or the end of input."""
+    _raise_priority()
     spec = json.loads(lines.readline() or "{}")
     chain = board = None
     if spec.get("chain"):
@@ -158,6 +173,7 @@ class EmulatorHost:
         self.chain = chain
         self.board = board
         self.order: list[int] = []
+        self.pid = 0  # the host process, once started
         self._proc: subprocess.Popen[bytes] | None = None
         self._buffer = b""
         self._lock = threading.Lock()
@@ -182,6 +198,7 @@ class EmulatorHost:
         self._send(spec)
         ready = self._receive(START_TIMEOUT)
         self.order = list(ready["order"])
+        self.pid = int(ready["pid"])
         return self
 
     def __enter__(self) -> Self:

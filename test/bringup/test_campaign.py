@@ -111,6 +111,13 @@ def _children(pid: int) -> set[int]:
     return {int(p) for p in out.stdout.split()}
 
 
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text(errors="replace")
+    except OSError:
+        return ""  # a short-lived child (git, for the provenance) ended between ps and this read
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
@@ -148,11 +155,7 @@ def test_a_killed_campaign_takes_its_workers_with_it(tmp_path: Path) -> None:
         # the pool's workers (its resource tracker is a child too, and ends by itself)
         while time.monotonic() < deadline and len(workers) < 2:
             workers = (
-                {
-                    p
-                    for p in _children(proc.pid)
-                    if "multiprocessing-fork" in Path(f"/proc/{p}/cmdline").read_text(errors="replace")
-                }
+                {p for p in _children(proc.pid) if "multiprocessing-fork" in _cmdline(p)}
                 if proc.poll() is None
                 else set()
             )

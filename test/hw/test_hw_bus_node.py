@@ -11,7 +11,7 @@ import pytest
 
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.emulators.dynamixel_chain import DynamixelChain
+from snake_hw.emulators.host import ChainSpec, EmulatorHost, RemoteChain
 from snake_msgs.msg import MotorCommand
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 
@@ -23,10 +23,11 @@ PITCH = list(CFG.motors.pitch_ids)
 
 @pytest.fixture
 def chain(tmp_path: Path):
-    c = DynamixelChain.for_config(tmp_path / "ttyDXL", [*PITCH, *CFG.motors.yaw_ids], CFG.motors.active_wheel_id)
-    c.servo(PITCH[0]).position = 2048 + 512  # pitch_1 at +pi/4
-    c.servo(PITCH[1]).position = 2048 - 256  # pitch_2 at -pi/8
-    with c:
+    # in a process of its own: as threads of this test process the servos starved with it under load
+    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
+        c = RemoteChain(host)
+        c.servo(PITCH[0]).position = 2048 + 512  # pitch_1 at +pi/4
+        c.servo(PITCH[1]).position = 2048 - 256  # pitch_2 at -pi/8
         yield c
 
 
@@ -329,7 +330,7 @@ def test_a_command_without_the_trial_token_never_reaches_a_servo(listener, start
             break
         time.sleep(0.05)
     assert s3.get(ct.GOAL_POSITION, 4, signed=True) != 2048, "the trial's command was not taken"
-    s3.mode_writes.clear()
+    s3.mode_writes = []
     t0 = time.monotonic()
     deadline = t0 + 1.5
     while time.monotonic() < deadline:  # a stranger's current goal, and a second trial's

@@ -11,7 +11,7 @@ import serial
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
 from snake_hw.dynamixel.client import DynamixelBus
-from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost, HostError
+from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost, HostError, RemoteBoard, RemoteChain
 
 CFG = load_config()
 IDS = [*CFG.motors.pitch_ids, *CFG.motors.yaw_ids]
@@ -82,3 +82,23 @@ def test_the_host_runs_ahead_of_the_nodes_where_it_may(tmp_path: Path) -> None:
         assert theirs == max(-20, mine - 10)
     else:
         assert theirs == mine
+
+
+def test_remote_views_read_fresh_registers_and_inject_through_the_host(tmp_path: Path) -> None:
+    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
+        chain = RemoteChain(host)
+        servo = chain.servo(IDS[0])
+        servo.position = 2048 + 512
+        assert servo.position == 2048 + 512 and not servo.torque
+        bus = DynamixelBus(CFG.motors, CFG.robot, port=str(chain.path))
+        try:
+            bus.open(enable_torque=True)
+            assert servo.torque  # a later read sees what the bus wrote since
+            servo.overload()
+            assert servo.hardware_error & 0x20 and not servo.torque
+        finally:
+            bus.close()
+        with pytest.raises(HostError, match="cannot set servo attribute 'torque'"):
+            servo.torque = True
+        with pytest.raises(HostError, match="runs no board"):
+            RemoteBoard(host)

@@ -11,8 +11,7 @@ import pytest
 from snake_bringup.lifecycle import ASK_AGAIN
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.emulators.arduino import ArduinoBoard
-from snake_hw.emulators.dynamixel_chain import DynamixelChain
+from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost, RemoteBoard, RemoteChain
 
 pytestmark = pytest.mark.ros
 
@@ -93,8 +92,8 @@ def _state(listener: Any, node: str) -> str:
 
 
 def test_bus_node_lifecycle_against_the_emulated_chain(listener, start_node, tmp_path: Path, config_copy) -> None:
-    chain = DynamixelChain.for_config(tmp_path / "ttyDXL", [*PITCH, *CFG.motors.yaw_ids], CFG.motors.active_wheel_id)
-    with chain:
+    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
+        chain = RemoteChain(host)
         params = {"port": str(chain.path), "config_dir": str(config_copy), "autostart": "false"}
         node = start_node("dynamixel_bus_node", params)
         assert _state(listener, "dynamixel_bus") == "unconfigured"
@@ -145,9 +144,8 @@ def test_a_failed_configure_names_the_missing_device(listener, start_node, tmp_p
 
 
 def test_bridge_lifecycle(listener, start_node, tmp_path: Path, config_copy) -> None:
-    fits = load_config().fsr_calibration.fits
-    board = ArduinoBoard(tmp_path / "ttyACM", fits, CFG.sensors.fsr.v_ref, CFG.sensors.fsr.r_m)
-    with board:
+    with EmulatorHost(board=BoardSpec.for_config(tmp_path / "ttyACM", CFG)) as host:
+        board = RemoteBoard(host)
         params = {"port": str(board.path), "config_dir": str(config_copy), "autostart": "false"}
         start_node("fsr_imu_bridge_node", params)
         assert _state(listener, "fsr_imu_bridge") == "unconfigured"

@@ -32,7 +32,10 @@ if TYPE_CHECKING:
     from snake_core.config import SnakeConfig
 
 # What the parent may change or call: the faults the tests inject, nothing else.
-SERVO_ATTRS = frozenset({"no_reply", "bad_crc", "offline_until", "load", "late_replies", "late_by", "mode_writes"})
+# ``position`` is a joint moved by hand (a test's start pose), not a register the bus could write.
+SERVO_ATTRS = frozenset(
+    {"no_reply", "bad_crc", "offline_until", "load", "late_replies", "late_by", "mode_writes", "position"}
+)
 SERVO_METHODS = frozenset({"overload", "overheat"})
 DEVICE_METHODS = frozenset({"pull_cable", "plug_cable"})
 BOARD_METHODS = DEVICE_METHODS | {"set_load", "set_imu_pitch"}
@@ -273,6 +276,10 @@ class EmulatorHost:
     def board_call(self, method: str, *args: Any) -> None:
         self.ask(op="board_call", method=method, args=list(args))
 
+    def set_board(self, attr: str, value: Any) -> None:
+        """A one-shot line fault of the board (``garbage_next`` bytes, ``cut_next``, ``skip_next`` ...)."""
+        self.ask(op="board_set", attr=attr, value=value.hex() if isinstance(value, bytes) else value)
+
     def servos(self, ids: list[int]) -> list[EmulatedServo]:
         """A copy of each servo's control table and position, read at one instant of the chain."""
         out = []
@@ -283,6 +290,64 @@ class EmulatorHost:
             s.mode_writes = [int(m) for m in entry["mode_writes"]]
             out.append(s)
         return out
+
+
+class RemoteServo:
+    """One hosted servo as the in-process one reads: every attribute read is a fresh copy of its registers.
+
+    Setting an attribute the host allows (``SERVO_ATTRS``) injects it; ``overload()`` and ``overheat()``
+    are called in the host. A test written against :class:`EmulatedServo` runs unchanged, except that
+    a list it reads (``mode_writes``) is a copy: assign to change it.
+    """
+
+    def __init__(self, host: EmulatorHost, sid: int) -> None:
+        object.__setattr__(self, "_host", host)
+        object.__setattr__(self, "id", sid)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in SERVO_METHODS:
+            return lambda: self._host.servo_call(self.id, name)
+        return getattr(self._host.servos([self.id])[0], name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        self._host.set_servo(self.id, name, value)
+
+
+class RemoteChain:
+    """The chain of a host as the in-process :class:`DynamixelChain` reads: ``path``, ``servo(id)``, the cable."""
+
+    def __init__(self, host: EmulatorHost) -> None:
+        if host.chain is None:
+            raise HostError("the host runs no chain")
+        self.host = host
+        self.path = host.chain.path
+
+    def servo(self, sid: int) -> RemoteServo:
+        return RemoteServo(self.host, sid)
+
+    def pull_cable(self) -> None:
+        self.host.chain_call("pull_cable")
+
+    def plug_cable(self) -> None:
+        self.host.chain_call("plug_cable")
+
+
+class RemoteBoard:
+    """The board of a host as the in-process :class:`ArduinoBoard` reads: ``path``, loads, IMU, cable, line faults."""
+
+    def __init__(self, host: EmulatorHost) -> None:
+        if host.board is None:
+            raise HostError("the host runs no board")
+        object.__setattr__(self, "host", host)
+        object.__setattr__(self, "path", host.board.path)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in BOARD_METHODS:
+            return lambda *args: self.host.board_call(name, *args)
+        raise AttributeError(f"a hosted board has no {name!r} the parent may use")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        self.host.set_board(name, value)
 
 
 if __name__ == "__main__":

@@ -258,13 +258,11 @@ class BusNode(LifecycleNode):
     def _stray(self, token: str) -> bool:
         """A command without the trial's token: refused, and every joint held when the refusal begins."""
         with self.lock:
-            now = self.now()
-            began = not self.guard.stray_active(now)
-            stray = self.guard.check_token(token, now)
-            if stray and began:
+            stray = self.guard.check_token(token, self.now())
+            if stray.began:
                 self.hold_now = True
-        if stray and began:
-            self.get_logger().error(f"{stray}; every joint held")
+        if stray.began:
+            self.get_logger().error(f"{stray.why}; every joint held")
             self.publish_diagnostics()
         return bool(stray)
 

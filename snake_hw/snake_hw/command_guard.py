@@ -21,6 +21,17 @@ FAULT_FOREIGN = "foreign_commander"
 STRAY_HOLD = 1.0  # s of the node's clock
 
 
+@dataclass(frozen=True)
+class Stray:
+    """What :meth:`CommandGuard.check_token` found: false for the trial's own command."""
+
+    why: str = ""
+    began: bool = False  # the first sample of a refusal
+
+    def __bool__(self) -> bool:
+        return bool(self.why)
+
+
 class CommandGuardError(Exception):
     """The guard was configured with a timeout or commander list it cannot work with."""
 
@@ -99,18 +110,19 @@ class CommandGuard:
         self.foreign = problem
         return problem
 
-    def check_token(self, token: str, now: float) -> str:
-        """'' for a command of this trial; otherwise why not, and every command is refused for STRAY_HOLD s.
+    def check_token(self, token: str, now: float) -> Stray:
+        """Empty for a command of this trial; otherwise why not, and every command is refused for STRAY_HOLD s.
 
-        The caller holds every joint when the refusal begins (``stray_active`` was False before the call).
+        ``began`` says this sample starts a refusal: the caller holds every joint then.
         """
         if not self.token or token == self.token:
-            return ""
+            return Stray()
+        began = not self.stray_active(now)
         self.refused += 1
         self.stray_until = now + STRAY_HOLD
         shown = repr(token) if len(token) <= 40 else repr(token[:37] + "...")
         self.stray = f"foreign commands refused: a motor command without this trial's command token (frame_id {shown})"
-        return self.stray
+        return Stray(self.stray, began)
 
     def stray_active(self, now: float) -> bool:
         """A command without the token came less than STRAY_HOLD s ago."""

@@ -200,11 +200,10 @@ class MockHardware:
     def on_command(self, msg: MotorCommand) -> None:
         if self.node.count_publishers(topics.MOTOR_COMMANDS) != self.publisher_count:
             self.check_commanders()
-        began = not self.guard.stray_active(self.twin.time)
         stray = self.guard.check_token(msg.header.frame_id, self.twin.time)
         if stray:  # not the trial's: it neither moves a joint nor paces the lockstep
-            if began:
-                self.node.get_logger().error(f"{stray}; every joint held")
+            if stray.began:
+                self.node.get_logger().error(f"{stray.why}; every joint held")
                 self.hold(self.guard.hold_all())
                 self.publish_diagnostics()
             return

@@ -86,23 +86,24 @@ def test_names_are_qualified() -> None:
 def test_a_command_without_the_token_refuses_every_command_for_a_while() -> None:
     # the graph lists a new writer only after its first samples can arrive: each sample is judged itself
     guard = CommandGuard(timeout=0.1, commanders=COMMANDERS, token="trial-1")
-    assert guard.check_token("trial-1", now=1.0) == "" and guard.accept(_cmd("pitch_1"), now=1.0)
+    assert not guard.check_token("trial-1", now=1.0) and guard.accept(_cmd("pitch_1"), now=1.0)
     assert not guard.stray_active(1.01)
-    why = guard.check_token("", now=1.01)
-    assert "without this trial's command token" in why and "''" in why
+    stray = guard.check_token("", now=1.01)
+    assert stray.began and "without this trial's command token" in stray.why and "''" in stray.why
+    assert not guard.check_token("", now=1.02).began  # the spell goes on: the joints are held already
     assert guard.stray_active(1.01) and not guard.accept(_cmd("pitch_1"), now=1.02)  # ours too, for now
     assert guard.hold_all() == ["pitch_1"]  # what the node does as the refusal begins
     verdict = guard.verdict(now=1.5)
     assert verdict.fault == "foreign_commander" and not verdict.error and "every joint held" in verdict.message
-    assert "'trial-2'" in guard.check_token("trial-2", now=1.6)  # a second trial's token is a stranger's too
+    assert "'trial-2'" in guard.check_token("trial-2", now=1.6).why  # a second trial's token is a stranger's too
     assert guard.verdict(now=2.55).fault == "foreign_commander"  # STRAY_HOLD after the last one
     assert guard.verdict(now=2.61).fault == "command_timeout"  # held, until the trial's next command
     assert guard.accept(_cmd("pitch_1"), now=2.61) and guard.verdict(now=2.61).fault == ""
-    assert guard.refused == 3  # two strangers' commands and one of ours while refusing
+    assert guard.refused == 4  # three strangers' commands and one of ours while refusing
 
 
 def test_without_a_token_the_graph_alone_judges() -> None:
     # a bench's own commander (ros2 run, no launcher) sends no token and needs none
     guard = CommandGuard(timeout=0.1, commanders=COMMANDERS)
-    assert guard.check_token("", now=1.0) == "" and guard.check_token("anything", now=1.0) == ""
+    assert not guard.check_token("", now=1.0) and not guard.check_token("anything", now=1.0)
     assert guard.accept(_cmd("pitch_1"), now=1.0) and guard.verdict(now=1.0).fault == ""

@@ -21,6 +21,7 @@ MODE_CURRENT = 0
 MODE_VELOCITY = 1
 MODE_POSITION = 3
 MODES = (MODE_CURRENT, MODE_VELOCITY, MODE_POSITION)
+_MODE_SET = frozenset(MODES)
 # The ROS parameter of the controller, supervisor, bus and mock nodes that holds the trial's command token:
 # its commanders put it in every MotorCommand's header.frame_id, its hardware node refuses a command
 # without it (docs/safety.md, "Whose commands").
@@ -132,6 +133,9 @@ class JointCommand:
             raise ValueError(
                 f"command arrays differ in length: {len(self.name)} names, {len(self.mode)} modes, {len(self.goal)} goals"
             )
+        # every tick checks a command: the whole arrays at once, the joint named only when one is bad
+        if np.isfinite(self.goal).all() and set(np.asarray(self.mode).tolist()) <= _MODE_SET:
+            return
         for n, m, g in zip(self.name, self.mode, self.goal, strict=True):
             if int(m) not in MODES:
                 raise ValueError(f"joint {n}: mode {int(m)} is not one of {MODES}")

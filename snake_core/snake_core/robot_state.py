@@ -55,41 +55,71 @@ def fit_base_and_arms(
     (within DROP_SETTLED) or ``iterations`` fits. The iteration converges linearly (each fit removes
     about 40 % of the drops' error), so ``initial``, the previous sample's drops, saves most fits.
     """
-    th = np.asarray(theta, dtype=float)
-    phi = np.concatenate([[0.0], -np.cumsum(th)])  # pitches of links 0..10 with phi_0 = 0
-    nx, nz = -np.sin(phi[:10]), np.cos(phi[:10])  # the normal of link k, along which wheel k+1 hangs
-    seen = _seen(x, z)
-    model = tracked_chain_points(th, lengths)
-    ok = _usable(seen, model)
-    # The rigid fit of _rigid_fit written out on floats (eleven points: numpy's per-call cost would be
-    # most of the work); the tracked side is the same in every fit.
-    mx, mz = model[:, 0].tolist(), model[:, 1].tolist()
-    sx, sz = seen[:, 0].tolist(), seen[:, 1].tolist()
-    nxs, nzs = nx.tolist(), nz.tolist()
-    used = [k for k in range(len(mx)) if ok[k]]
+    # Eleven points: the chain, the normals and the rigid fit are written out on floats, since numpy's
+    # per-call cost would be most of the work (the TF stream fits at the tracking's 60 Hz).
+    th = np.asarray(theta, dtype=float).tolist()
+    ls = np.asarray(lengths, dtype=float).tolist()
+    if len(ls) != len(th) + 1:
+        raise RobotStateError(f"{len(ls)} link lengths for {len(th)} joint angles (expected one more)")
+    phi = [0.0]  # pitches of links 0..10 with phi_0 = 0: phi_k = phi_0 - sum_{j<=k} theta_j
+    for t in th:
+        phi.append(phi[-1] - t)
+    jx, jz = [0.0], [0.0]  # chain_points: P_0 the head wheel, P_k joint k, then the active wheel
+    for length, angle in zip(ls, phi, strict=True):
+        jx.append(jx[-1] - length * math.cos(angle))
+        jz.append(jz[-1] - length * math.sin(angle))
+    mx, mz = jx[:10] + jx[11:12], jz[:10] + jz[11:12]  # as tracked_chain_points
+    nxs = [-math.sin(a) for a in phi[:10]]  # the normal of link k, along which wheel k+1 hangs
+    nzs = [math.cos(a) for a in phi[:10]]
+    sx, sz = np.asarray(x, dtype=float).tolist(), np.asarray(z, dtype=float).tolist()
+    if len(sx) != len(mx) or len(sz) != len(mx):
+        raise RobotStateError(f"{len(sx)} tracked points, expected {len(mx)} (wheels 1..10, active wheel)")
+    used = [k for k in range(len(mx)) if math.isfinite(sx[k]) and math.isfinite(sz[k])]
+    if len(used) < 2:
+        raise RobotStateError(f"only {len(used)} tracked point(s) are finite; a pose needs two")
     inv = 1.0 / len(used)
     cbx, cbz = sum(sx[k] for k in used) * inv, sum(sz[k] for k in used) * inv
-    dbx, dbz = [sx[k] - cbx for k in used], [sz[k] - cbz for k in used]
+    # The fit's sums split into a part fixed by the shape and the tracking and a part linear in the
+    # drops (the tracked side is centred, so the model's centroid drops out of cross and dot), and
+    # each wheel's offset along its turned normal is rotation-invariant in the model's terms: each fit
+    # is then three ten-term sums and one pass over the wheels.
+    hang = [k for k in used if k < 10]
+    mcx, mcz = sum(mx[k] for k in used) * inv, sum(mz[k] for k in used) * inv
+    ex = {k: sx[k] - cbx for k in used}
+    ez = {k: sz[k] - cbz for k in used}
+    cross0 = sum(mx[k] * ez[k] - mz[k] * ex[k] for k in used)
+    dot0 = sum(mx[k] * ex[k] + mz[k] * ez[k] for k in used)
+    across = [
+        (k, nxs[k] * inv, nzs[k] * inv, nxs[k] * ez[k] - nzs[k] * ex[k], nxs[k] * ex[k] + nzs[k] * ez[k]) for k in hang
+    ]
+    wheel = [
+        (
+            sx[k] * nxs[k] + sz[k] * nzs[k],
+            sz[k] * nxs[k] - sx[k] * nzs[k],
+            nxs[k],
+            nzs[k],
+            mx[k] * nxs[k] + mz[k] * nzs[k],
+        )
+        for k in range(10)
+    ]
     start = [0.0] * 10 if initial is None else np.clip(np.asarray(initial, dtype=float), 0.0, travel).tolist()
     drops: list[float] = [float(v) for v in start]
     bx = bz = b_phi = 0.0
     for _ in range(max(iterations, 1)):
-        ax = [mx[k] - drops[k] * nxs[k] for k in range(10)] + mx[10:]
-        az = [mz[k] - drops[k] * nzs[k] for k in range(10)] + mz[10:]
-        cax, caz = sum(ax[k] for k in used) * inv, sum(az[k] for k in used) * inv
-        cross = dot = 0.0
-        for k, ex, ez in zip(used, dbx, dbz, strict=True):
-            px, pz = ax[k] - cax, az[k] - caz
-            cross += px * ez - pz * ex
-            dot += px * ex + pz * ez
+        cax, caz, cross, dot = mcx, mcz, cross0, dot0
+        for k, nxi, nzi, a_k, b_k in across:  # the joints shifted along -normal by their drops
+            d = drops[k]
+            cax -= d * nxi
+            caz -= d * nzi
+            cross -= d * a_k
+            dot -= d * b_k
         b_phi = math.atan2(cross, dot)
         c, s = math.cos(b_phi), math.sin(b_phi)
         bx, bz = cbx - (c * cax - s * caz), cbz - (s * cax + c * caz)
         new = []
-        for k in range(10):
+        for p_k, q_k, nx_k, nz_k, m_k in wheel:
             # the tracked point's offset from its joint along the link's normal, both turned by the fit
-            off = (sx[k] - (mx[k] * c - mz[k] * s + bx)) * (nxs[k] * c - nzs[k] * s)
-            off += (sz[k] - (mx[k] * s + mz[k] * c + bz)) * (nxs[k] * s + nzs[k] * c)
+            off = c * (p_k - bx * nx_k - bz * nz_k) + s * (q_k + bx * nz_k - bz * nx_k) - m_k
             d = 0.0 if math.isnan(off) else -off  # an untracked wheel (NaN) hangs at rest
             new.append(min(max(d, 0.0), travel))
         settled = all(abs(a - b) <= DROP_SETTLED for a, b in zip(new, drops, strict=True))

@@ -222,3 +222,44 @@ def test_arm_drops_are_found_from_the_tracked_wheels(config) -> None:  # type: i
         rebuilt[:10] -= found[:, None] * normal
         rebuilt = rebuilt @ np.array([[c, s], [-s, c]]) + (fx, fz)
         assert np.abs(rebuilt - seen).max() < 5e-4
+
+
+def test_arm_fit_on_floats_matches_the_fit_written_with_arrays(config) -> None:  # type: ignore[no-untyped-def]
+    """fit_base_and_arms' split sums give, fit by fit, what fit_base on the shifted joints gives."""
+    from snake_core.robot_state import DROP_SETTLED, fit_base_and_arms
+
+    rng = np.random.default_rng(11)
+    lengths = config.robot.links.length
+    travel = config.robot.wheels.arm_travel
+
+    def reference(theta, x, z, initial, iterations):  # type: ignore[no-untyped-def]
+        phi = np.concatenate([[0.0], -np.cumsum(theta)])
+        normal = np.stack([-np.sin(phi[:10]), np.cos(phi[:10])], axis=1)
+        drops = np.clip(initial, 0.0, travel)
+        for _ in range(iterations):
+            shift = np.zeros((11, 2))
+            shift[:10] = -drops[:, None] * normal
+            bx, bz, bphi = fit_base(theta, lengths, x, z, shift)
+            c, s = math.cos(bphi), math.sin(bphi)
+            joints = tracked_chain_points(theta, lengths)[:10] @ np.array([[c, s], [-s, c]]) + (bx, bz)
+            turned = normal @ np.array([[c, s], [-s, c]])
+            off = np.sum((np.column_stack([x, z])[:10] - joints) * turned, axis=1)
+            new = np.clip(np.where(np.isnan(off), 0.0, -off), 0.0, travel)
+            settled = np.all(np.abs(new - drops) <= DROP_SETTLED)
+            drops = new
+            if settled:
+                break
+        return bx, bz, bphi, drops
+
+    for trial in range(200):
+        theta = rng.uniform(-0.5, 0.5, 10)
+        model = tracked_chain_points(theta, lengths)
+        x, z = model[:, 0] + rng.normal(0, 0.002, 11), model[:, 1] - rng.uniform(0, travel, 11)
+        if trial % 3 == 0:
+            x[rng.integers(0, 10)] = math.nan  # a wheel the tracking lost
+        initial = rng.uniform(-0.001, travel + 0.001, 10)
+        iterations = int(rng.integers(1, 11))
+        got = fit_base_and_arms(theta, lengths, x, z, travel, iterations=iterations, initial=initial)
+        want = reference(theta, x, z, initial, iterations)
+        assert got[:3] == pytest.approx(want[:3], abs=1e-12)
+        np.testing.assert_allclose(got[3], want[3], atol=1e-12)

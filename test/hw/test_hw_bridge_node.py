@@ -11,7 +11,7 @@ import pytest
 
 from snake_core.config import load_config
 from snake_core.kinematics import link_pitches_from_imu
-from snake_hw.emulators.host import BoardSpec, EmulatorHost, RemoteBoard
+from snake_hw.emulators.host import hosted_board
 from snake_msgs.msg import MotorStates
 
 pytestmark = pytest.mark.ros
@@ -23,8 +23,8 @@ FITS = CFG.fsr_calibration.fits
 @pytest.fixture
 def board(tmp_path: Path):
     # in a process of its own: as a thread of this test process the board starved with it under load
-    with EmulatorHost(board=BoardSpec.for_config(tmp_path / "ttyACM", CFG)) as host:
-        yield RemoteBoard(host)
+    with hosted_board(tmp_path / "ttyACM", CFG) as board:
+        yield board
 
 
 def _board_status(listener, since: float):

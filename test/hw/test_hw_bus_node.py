@@ -11,7 +11,7 @@ import pytest
 
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.emulators.host import ChainSpec, EmulatorHost, RemoteChain
+from snake_hw.emulators.host import hosted_chain
 from snake_msgs.msg import MotorCommand
 from snake_msgs.srv import RebootMotors, SetOperatingMode, SetTorque
 
@@ -24,8 +24,7 @@ PITCH = list(CFG.motors.pitch_ids)
 @pytest.fixture
 def chain(tmp_path: Path):
     # in a process of its own: as threads of this test process the servos starved with it under load
-    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
-        c = RemoteChain(host)
+    with hosted_chain(tmp_path / "ttyDXL", CFG) as c:
         c.servo(PITCH[0]).position = 2048 + 512  # pitch_1 at +pi/4
         c.servo(PITCH[1]).position = 2048 - 256  # pitch_2 at -pi/8
         yield c

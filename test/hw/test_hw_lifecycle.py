@@ -11,7 +11,7 @@ import pytest
 from snake_bringup.lifecycle import ASK_AGAIN
 from snake_core.config import load_config
 from snake_hw.dynamixel import control_table as ct
-from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost, RemoteBoard, RemoteChain
+from snake_hw.emulators.host import hosted_board, hosted_chain
 
 pytestmark = pytest.mark.ros
 
@@ -92,8 +92,7 @@ def _state(listener: Any, node: str) -> str:
 
 
 def test_bus_node_lifecycle_against_the_emulated_chain(listener, start_node, tmp_path: Path, config_copy) -> None:
-    with EmulatorHost(ChainSpec.for_config(tmp_path / "ttyDXL", CFG)) as host:
-        chain = RemoteChain(host)
+    with hosted_chain(tmp_path / "ttyDXL", CFG) as chain:
         params = {"port": str(chain.path), "config_dir": str(config_copy), "autostart": "false"}
         node = start_node("dynamixel_bus_node", params)
         assert _state(listener, "dynamixel_bus") == "unconfigured"
@@ -144,8 +143,7 @@ def test_a_failed_configure_names_the_missing_device(listener, start_node, tmp_p
 
 
 def test_bridge_lifecycle(listener, start_node, tmp_path: Path, config_copy) -> None:
-    with EmulatorHost(board=BoardSpec.for_config(tmp_path / "ttyACM", CFG)) as host:
-        board = RemoteBoard(host)
+    with hosted_board(tmp_path / "ttyACM", CFG) as board:
         params = {"port": str(board.path), "config_dir": str(config_copy), "autostart": "false"}
         start_node("fsr_imu_bridge_node", params)
         assert _state(listener, "fsr_imu_bridge") == "unconfigured"

@@ -6,6 +6,7 @@ the supervisor is started on its own, so its refusal and exit code are seen dire
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Callable
@@ -15,7 +16,7 @@ from typing import Any
 import pytest
 
 from snake_core.config import load_config
-from snake_hw.emulators.host import BoardSpec, ChainSpec, EmulatorHost
+from snake_hw.emulators.host import RemoteBoard, RemoteChain, hosted_board, hosted_chain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -23,21 +24,13 @@ CFG = load_config()
 EXIT_ABORTED = 3
 
 
-def _dxl(tmp_path: Path) -> Path:
-    return tmp_path / "ttyDXL"
-
-
-def _acm(tmp_path: Path) -> Path:
-    return tmp_path / "ttyACM"
-
-
 # each in a process of its own, as the devices of the robot are (threads of this process starve with it)
-def _board(tmp_path: Path) -> EmulatorHost:
-    return EmulatorHost(board=BoardSpec.for_config(_acm(tmp_path), CFG, {fsr: 1.0 for fsr in range(1, 21)}))
+def _board(tmp_path: Path) -> contextlib.AbstractContextManager[RemoteBoard]:
+    return hosted_board(tmp_path / "ttyACM", CFG, {fsr: 1.0 for fsr in range(1, 21)})
 
 
-def _chain(tmp_path: Path) -> EmulatorHost:
-    return EmulatorHost(ChainSpec.for_config(_dxl(tmp_path), CFG))
+def _chain(tmp_path: Path) -> contextlib.AbstractContextManager[RemoteChain]:
+    return hosted_chain(tmp_path / "ttyDXL", CFG)
 
 
 def _supervise(start_node: Callable[..., Any], trial_dir: Path, config: Path, **extra: str) -> tuple[int, str, dict]:
@@ -68,8 +61,8 @@ def _nodes(start_node: Callable[..., Any], config: Path, port: str, acm: str) ->
 
 
 def test_the_supervisor_brings_the_robot_up_and_runs_the_trial(start_node, tmp_path: Path, config_copy) -> None:
-    with _chain(tmp_path), _board(tmp_path):
-        _nodes(start_node, config_copy, str(_dxl(tmp_path)), str(_acm(tmp_path)))
+    with _chain(tmp_path) as chain, _board(tmp_path) as board:
+        _nodes(start_node, config_copy, str(chain.path), str(board.path))
         code, out, result = _supervise(start_node, tmp_path / "trial", config_copy)
     assert code == 0, out
     assert result["reason"] == "maximum trial duration reached", result
@@ -81,8 +74,8 @@ def test_the_supervisor_brings_the_robot_up_and_runs_the_trial(start_node, tmp_p
 
 def test_a_failed_configure_refuses_the_trial_naming_the_device(start_node, tmp_path: Path, config_copy) -> None:
     missing = tmp_path / "no-such-tty"
-    with _board(tmp_path):
-        _nodes(start_node, config_copy, str(missing), str(_acm(tmp_path)))
+    with _board(tmp_path) as board:
+        _nodes(start_node, config_copy, str(missing), str(board.path))
         t0 = time.monotonic()
         code, out, result = _supervise(start_node, tmp_path / "trial", config_copy)
     assert code == EXIT_ABORTED, out
@@ -94,8 +87,8 @@ def test_a_failed_configure_refuses_the_trial_naming_the_device(start_node, tmp_
 
 
 def test_an_unmanaged_node_left_inactive_is_refused(start_node, tmp_path: Path, config_copy) -> None:
-    with _chain(tmp_path), _board(tmp_path):
-        _nodes(start_node, config_copy, str(_dxl(tmp_path)), str(_acm(tmp_path)))
+    with _chain(tmp_path) as chain, _board(tmp_path) as board:
+        _nodes(start_node, config_copy, str(chain.path), str(board.path))
         code, out, result = _supervise(start_node, tmp_path / "trial", config_copy, manage_lifecycle="false")
     assert code == EXIT_ABORTED, out
     assert result["fault"] == "lifecycle", result

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Self
@@ -348,6 +349,20 @@ class RemoteBoard:
 
     def __setattr__(self, name: str, value: Any) -> None:
         self.host.set_board(name, value)
+
+
+@contextlib.contextmanager
+def hosted_chain(path: Path, cfg: SnakeConfig) -> Iterator[RemoteChain]:
+    """The robot's chain of ``cfg`` on ``path``, in a host process for the ``with`` block."""
+    with EmulatorHost(ChainSpec.for_config(path, cfg)) as host:
+        yield RemoteChain(host)
+
+
+@contextlib.contextmanager
+def hosted_board(path: Path, cfg: SnakeConfig, loads: dict[int, float] | None = None) -> Iterator[RemoteBoard]:
+    """The sensor board of ``cfg`` on ``path`` (FSR loads in N by number), in a host process for the block."""
+    with EmulatorHost(board=BoardSpec.for_config(path, cfg, loads)) as host:
+        yield RemoteBoard(host)
 
 
 if __name__ == "__main__":

@@ -41,29 +41,46 @@ def plugins(group: str) -> tuple[EntryPoint, ...]:
     return tuple(sorted(entry_points(group=group), key=lambda e: e.name))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``snake`` parser; with ``argv`` naming a subcommand, only that one's module is loaded.
+
+    Each subcommand module imports what its arguments need, and some need the trial stack (about a
+    second of imports): ``snake analyze`` should not pay for ``snake campaign``'s. Without a named
+    subcommand (``--help``, a typo) every one is loaded, so the parser lists them all.
+    """
     parser = SnakeParser(
         prog="snake",
         description="Run, record and analyse trials of the vertical-bending snake robot.",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
-    for ep in plugins(GROUP):
-        try:
-            module = ep.load()
-        except Exception as exc:  # one broken plugin must not take the whole command down
-            print(f"snake: subcommand {ep.name!r} ({ep.value}) is unavailable: {exc}", file=sys.stderr)
-            continue
-        sub = subparsers.add_parser(ep.name, help=module.HELP, description=module.HELP)
-        module.add_arguments(sub)
-        sub.set_defaults(_command=module)
+    found = plugins(GROUP)
+    named = [ep for ep in found if argv and ep.name == argv[0]]
+    if named and _add(subparsers, named[0]):
+        return parser
+    for ep in found:  # the named one did not load: the parser names the ones that do
+        if ep not in named:
+            _add(subparsers, ep)
     return parser
+
+
+def _add(subparsers: argparse._SubParsersAction[SnakeParser], ep: EntryPoint) -> bool:
+    """Register one subcommand; False (said on stderr) when its module does not load."""
+    try:
+        module = ep.load()
+    except Exception as exc:  # one broken plugin must not take the whole command down
+        print(f"snake: subcommand {ep.name!r} ({ep.value}) is unavailable: {exc}", file=sys.stderr)
+        return False
+    sub = subparsers.add_parser(ep.name, help=module.HELP, description=module.HELP)
+    module.add_arguments(sub)
+    sub.set_defaults(_command=module)
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; returns its exit code (2: bad input, named; 70: a bug of ours, in one line)."""
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(sys.argv[1:] if argv is None else argv).parse_args(argv)
     except SystemExit as exc:  # --help, or the parser's own clear error
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     name = f"snake {args.command}"

@@ -123,7 +123,12 @@ def test_an_cli_nothing_to_analyse_exits_1(tmp_path: Path, capsys: pytest.Captur
     analyze.add_arguments(parser)
     assert analyze.main(parser.parse_args([str(tmp_path / "empty")])) == 1
     assert "no trial could be analysed" in capsys.readouterr().err
-    assert analyze.main(parser.parse_args([str(tmp_path / "missing")])) == 1
+
+
+def test_an_cli_missing_path_is_refused_before_the_analysis_loads(tmp_path: Path) -> None:
+    res = run(["analyze", str(tmp_path / "missing")])
+    assert res.returncode == 2, res.stderr
+    assert "snake analyze: error: argument BAG_OR_DIR" in res.stderr and "does not exist" in res.stderr
 
 
 def test_an_cli_single_trial_api(campaign: Path, tmp_path: Path) -> None:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from snake_core.argtypes import out_dir
+from snake_core.argtypes import existing_path, out_dir
 
 HELP = "analyse trial bags: the paper's metrics (S3.1, S4), S3.3 statistics, CSV, figures and a report"
 
@@ -23,7 +22,9 @@ def figure_formats(text: str) -> tuple[str, ...]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "path",
-        type=Path,
+        # checked here, before main imports the analysis stack (about 3 s of CPU): a mistyped path is
+        # refused at once
+        type=existing_path,
         metavar="BAG_OR_DIR",
         help="a trial directory (result.json + bag/), a bag directory (metadata.yaml), or a folder of trials",
     )

@@ -179,6 +179,36 @@ def test_twin_deterministic_for_a_seed(config: SnakeConfig) -> None:
     assert not np.array_equal(runs[0][1], runs[2][1])
 
 
+def test_twin_fast_path_moves_as_the_general_path(config: SnakeConfig) -> None:
+    """The controller's command (pitch and yaw goals, position mode) takes Twin's fast path: same motion, bit for bit."""
+    names = (*config.robot.pitch_names, *(f"yaw_{j}" for j in range(1, config.robot.n_pitch)))
+    modes = np.full(len(names), MODE_POSITION, dtype=np.uint8)
+    runs = []
+    for general in (False, True):
+        twin = Twin(config, "i", seed=3)
+        shape = twin.start()
+        taken: list[bool] = []
+        if general:  # a route that names the wheel never takes the fast path
+            at = np.arange(config.robot.n_pitch)
+            twin._routes[names] = (at, at.astype(int), True)
+
+        def spy(command: JointCommand, codes: np.ndarray, fast=twin._position_goals, taken=taken) -> bool:  # type: ignore[no-untyped-def]
+            taken.append(fast(command, codes))
+            return taken[-1]
+
+        twin._position_goals = spy  # type: ignore[method-assign]
+        for k in range(60):
+            goals = np.concatenate(
+                [shape + 0.3 * math.sin(0.2 * k) + (k % 7 == 0) * 5.0, np.zeros(len(names) - shape.size)]
+            )
+            twin.write(JointCommand(twin.time, names, modes, goals))  # out of range every 7th: clipped alike
+            twin.step(0.01)
+        assert len(taken) > 50 and (not any(taken) if general else all(taken))  # its own path, every tick
+        runs.append((twin.data.qpos.copy(), twin.data.qvel.copy(), twin.goal_position.copy()))
+    for a, b in zip(runs[0], runs[1], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_twin_streams_and_records(config: SnakeConfig, settled_i: tuple[Twin, np.ndarray]) -> None:
     twin, _ = settled_i
     twin.read()

@@ -148,6 +148,8 @@ class Twin:
         self._code = {name: i for i, name in enumerate(self.pitch_names)}
         self._code[ACTIVE_WHEEL] = -1
         self._codes: dict[tuple[str, ...], NDArray[np.int_]] = {}
+        # per name set: where its pitch goals sit in a command, their joints, and whether it names the wheel
+        self._routes: dict[tuple[str, ...], tuple[NDArray[np.intp], NDArray[np.int_], bool]] = {}
         self._code.update({f"yaw_{j}": -2 for j in range(1, n)})
         self._aw_act = n
         self._aw_dof = int(m.jnt_dofadr[jid(ACTIVE_WHEEL)])
@@ -468,8 +470,8 @@ class Twin:
                 raise TwinError(
                     f"unknown joint {exc.args[0]!r}; joints are pitch_1..pitch_10, yaw_1..yaw_9, active_wheel"
                 ) from None
-            if len(self._codes) < 64 and codes.size and codes.min() >= 0:
-                self._codes[command.name] = codes  # only pitch-only name sets take the fast path
+            if len(self._codes) < 64:  # a controller sends one name set; a stray sender cannot grow it
+                self._codes[command.name] = codes
         wheel = codes == -1
         if wheel.any() and np.any(modes[wheel] != MODE_VELOCITY):
             raise TwinError("joint active_wheel: the active wheel takes velocity goals (mode 1)")
@@ -477,20 +479,10 @@ class Twin:
 
     def _apply_command(self, command: JointCommand, codes: NDArray[np.int_]) -> None:
         """The goals of a checked command (``codes`` from _check_command) act now; a mode change switches the servo."""
+        if self._position_goals(command, codes):
+            return
         goals = np.asarray(command.goal, dtype=float)
         modes = np.asarray(command.mode, dtype=np.uint8)
-        if (
-            goals.size == codes.size == modes.size
-            and codes.size > 0
-            and codes.min() >= 0  # pitch joints only
-            and self._all_position
-            and not (modes != MODE_POSITION).any()
-            and math.isfinite(float(goals.sum()))  # NaN or inf anywhere makes the sum non-finite
-        ):
-            # The controller's usual tick: position goals for pitch joints already in position mode.
-            self.goal_position[codes] = np.minimum(np.maximum(goals, self.lower[codes]), self.upper[codes])
-            self._apply_ctrl()
-            return
         wheel = codes == -1
         if wheel.any():
             self.wheel_speed = float(goals[wheel][-1])
@@ -517,6 +509,33 @@ class Twin:
             self._apply()
         else:
             self._apply_ctrl()
+
+    def _position_goals(self, command: JointCommand, codes: NDArray[np.int_]) -> bool:
+        """The controller's usual tick, in fewer steps: position goals for pitch servos already in position mode.
+
+        The yaw joints it names are held straight (no state), as in the general path of _apply_command,
+        which this gives bit for bit; False (nothing done) for any other command.
+        """
+        goals = np.asarray(command.goal, dtype=float)
+        modes = np.asarray(command.mode, dtype=np.uint8)
+        route = self._routes.get(command.name)
+        if route is None:
+            route = (np.flatnonzero(codes >= 0), codes[codes >= 0], bool((codes == -1).any()))
+            if len(self._routes) < 64:
+                self._routes[command.name] = route
+        at, joints, names_wheel = route
+        if not (
+            goals.size == codes.size == modes.size
+            and joints.size > 0
+            and not names_wheel
+            and self._all_position
+            and not (modes[at] != MODE_POSITION).any()
+            and math.isfinite(float(goals[at].sum()))  # NaN or inf anywhere makes the sum non-finite
+        ):
+            return False
+        self.goal_position[joints] = np.minimum(np.maximum(goals[at], self.lower[joints]), self.upper[joints])
+        self._apply_ctrl()
+        return True
 
     def set_torque(self, names: Sequence[str], enable: bool) -> tuple[bool, str]:
         """Torque Enable (addr 64) for the named joints, all when empty. A servo in error stays off until a reboot."""

@@ -221,30 +221,37 @@ def replace_along(spline: Spline, lengths: FloatArray, advance: float) -> FloatA
         # a backward step starts on the curve itself: drop samples in front of the new head
         along = (body - knots[0]) @ head_dir
         path = np.vstack([head[None, :], body[along < advance], tail])
-    out = np.empty((len(lengths) + 1, 2))
-    out[0] = head
+    # The walk runs on floats: eleven chords over a few hundred path points, where numpy's per-call cost
+    # on the short remainders was most of a P+BC tick.
+    px, pz = path[:, 0].tolist(), path[:, 1].tolist()
+    hypot, sqrt = math.hypot, math.sqrt
+    cx, cz = float(head[0]), float(head[1])
+    out = [(cx, cz)]
     start = 0
-    for k, length in enumerate(lengths):
-        p = out[k]
-        d = np.hypot(path[start + 1 :, 0] - p[0], path[start + 1 :, 1] - p[1])
-        beyond = np.flatnonzero(d >= length)
-        if beyond.size == 0:
+    for length in np.asarray(lengths, dtype=float).tolist():
+        j = start + 1  # the first path point at or beyond a chord of ``length`` from the last point placed
+        while j < len(px) and hypot(px[j] - cx, pz[j] - cz) < length:
+            j += 1
+        if j == len(px):
             raise BackboneError("the backbone curve is too short to carry the links")
-        j = start + 1 + int(beyond[0])
-        a, b = path[j - 1], path[j]
-        # the chord from p meets the polyline on segment a-b: solve |a + s (b - a) - p| = length for s
-        ab = b - a
-        ap = a - p
-        qa = float(ab @ ab)
-        qb = 2.0 * float(ab @ ap)
-        qc = float(ap @ ap) - length * length
+        ax, az = px[j - 1], pz[j - 1]
+        abx, abz = px[j] - ax, pz[j] - az
+        apx, apz = ax - cx, az - cz
+        # the chord meets the polyline on segment a-b: solve |a + s (b - a) - p| = length for s
+        qa = abx * abx + abz * abz
+        qb = 2.0 * (abx * apx + abz * apz)
+        qc = apx * apx + apz * apz - length * length
         disc = max(qb * qb - 4.0 * qa * qc, 0.0)
-        frac = (-qb + math.sqrt(disc)) / (2.0 * qa) if qa > 0.0 else 0.0
-        point = a + min(max(frac, 0.0), 1.0) * ab
+        frac = min(max((-qb + sqrt(disc)) / (2.0 * qa) if qa > 0.0 else 0.0, 0.0), 1.0)
+        dx, dz = ax + frac * abx - cx, az + frac * abz - cz
+        norm = hypot(dx, dz)
+        if norm <= 0.0:
+            raise BackboneError("zero-length direction")
         # exact chord length, whatever rounding the polyline step left
-        out[k + 1] = p + length * _unit(point - p)
+        cx, cz = cx + length * (dx / norm), cz + length * (dz / norm)
+        out.append((cx, cz))
         start = j - 1
-    return out
+    return np.array(out)
 
 
 def gravity_down(virtual_pitch: float, world_pitch: float) -> FloatArray:

@@ -164,3 +164,36 @@ def test_backbone_keeps_every_segment_at_link_length(
         lengths = np.hypot(*np.diff(scps, axis=0).T)
         assert lengths == pytest.approx(L, abs=1e-12)
         assert np.all(np.isfinite(angles))
+
+
+def _replace_along_on_arrays(spline: backbone.Spline, lengths: np.ndarray, advance: float) -> np.ndarray:
+    """Step 4 written with numpy on the whole remaining path per link: the reference for the float walk."""
+    knots = spline.points
+    head_dir = -backbone._unit(spline.tangent_at_knot(0))
+    tail_dir = backbone._unit(spline.tangent_at_knot(len(knots) - 1))
+    head = knots[0] + advance * head_dir
+    body = spline.sample()
+    tail = knots[-1] + np.outer(np.linspace(0.0, float(np.sum(lengths)) + abs(advance) + 1e-6, 8)[1:], tail_dir)
+    ahead = body if advance >= 0.0 else body[(body - knots[0]) @ head_dir < advance]
+    path = np.vstack([head[None, :], ahead, tail])
+    out = [head]
+    start = 0
+    for length in lengths:
+        p = out[-1]
+        d = np.hypot(*(path[start + 1 :] - p).T)
+        j = start + 1 + int(np.flatnonzero(d >= length)[0])
+        a, ab = path[j - 1], path[j] - path[j - 1]
+        qa, qb, qc = ab @ ab, 2.0 * ab @ (a - p), (a - p) @ (a - p) - length**2
+        frac = float(np.clip((-qb + math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa), 0.0, 1.0))
+        point = a + frac * ab
+        out.append(p + length * (point - p) / np.hypot(*(point - p)))
+        start = j - 1
+    return np.array(out)
+
+
+@settings(max_examples=80, deadline=None)
+@given(theta=chains, advance=st.floats(-0.02, 0.02))
+def test_replace_along_walks_the_curve_as_the_array_reference(theta: list[float], advance: float) -> None:
+    spline = backbone.fit_spline(backbone.initial_scps(np.asarray(theta), L))
+    got = backbone.replace_along(spline, L, advance)
+    np.testing.assert_allclose(got, _replace_along_on_arrays(spline, L, advance), rtol=0, atol=1e-12)

@@ -9,6 +9,7 @@ of the controller's own; the world "down" is passed in expressed in that frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -55,22 +56,23 @@ class Spline:
     def sample(self, per_span: int = _SAMPLES_PER_SPAN) -> FloatArray:
         """Points along the curve from knot 0 to the last knot, ``per_span`` per interval, knots included."""
         u, y, m = self.u, self.points, self.m
-        h = np.diff(u)
-        tau = np.arange(per_span) / per_span  # [0, 1)
-        a = (1.0 - tau)[None, :]  # weight of the left knot, shape (1, k)
-        b = tau[None, :]
-        hh = h[:, None]
-        # S = a y_i + b y_{i+1} + ((a^3 - a) m_i + (b^3 - b) m_{i+1}) h^2 / 6, per coordinate
-        ca = a[..., None] * y[:-1, None, :]
-        cb = b[..., None] * y[1:, None, :]
-        curv = (
-            ((a**3 - a)[..., None] * m[:-1, None, :] + (b**3 - b)[..., None] * m[1:, None, :])
-            * (hh[..., None] ** 2)
-            / 6.0
-        )
-        pts = (ca + cb + curv).reshape(-1, 2)
+        h2 = (np.diff(u) ** 2 / 6.0)[:, None]
+        # S = a y_i + b y_{i+1} + ((a^3 - a) m_i + (b^3 - b) m_{i+1}) h^2 / 6 per coordinate, at each
+        # tau of the span: one product of the (per_span, 4) weights with each span's four terms
+        terms = np.stack([y[:-1], y[1:], m[:-1] * h2, m[1:] * h2], axis=1)  # (spans, 4, 2)
+        pts = (_weights(per_span) @ terms).reshape(-1, 2)
         out: FloatArray = np.vstack([pts, y[-1:]])
         return out
+
+
+@functools.lru_cache(maxsize=8)
+def _weights(per_span: int) -> FloatArray:
+    """The cubic's weights of y_i, y_{i+1}, m_i h^2/6 and m_{i+1} h^2/6 at tau = 0, 1/per_span, ..."""
+    tau = np.arange(per_span) / per_span  # [0, 1)
+    a, b = 1.0 - tau, tau
+    w: FloatArray = np.column_stack([a, b, a**3 - a, b**3 - b])
+    w.setflags(write=False)
+    return w
 
 
 def fit_spline(points: FloatArray) -> Spline:
@@ -84,14 +86,25 @@ def fit_spline(points: FloatArray) -> Spline:
     h = np.diff(u)
     m = np.zeros_like(pts)
     if n > 2:
-        a = np.zeros((n - 2, n - 2))
-        idx = np.arange(n - 2)
-        a[idx, idx] = 2.0 * (h[:-1] + h[1:])
-        a[idx[1:], idx[:-1]] = h[1:-1]
-        a[idx[:-1], idx[1:]] = h[1:-1]
-        slope = np.diff(pts, axis=0) / h[:, None]
-        rhs = 6.0 * (slope[1:] - slope[:-1])
-        m[1:-1] = np.linalg.solve(a, rhs)
+        # the tridiagonal system of the interior second derivatives (diagonally dominant: the Thomas
+        # algorithm needs no pivoting), on floats for both coordinates at once
+        hs = h.tolist()
+        slope = (np.diff(pts, axis=0) / h[:, None]).tolist()
+        rhs = [[6.0 * (slope[i + 1][0] - slope[i][0]), 6.0 * (slope[i + 1][1] - slope[i][1])] for i in range(n - 2)]
+        diag = [2.0 * (hs[i] + hs[i + 1]) for i in range(n - 2)]
+        for i in range(1, n - 2):
+            w = hs[i] / diag[i - 1]
+            diag[i] -= w * hs[i]
+            rhs[i][0] -= w * rhs[i - 1][0]
+            rhs[i][1] -= w * rhs[i - 1][1]
+        sol = [[0.0, 0.0] for _ in range(n - 2)]
+        sol[-1] = [rhs[-1][0] / diag[-1], rhs[-1][1] / diag[-1]]
+        for i in range(n - 4, -1, -1):
+            sol[i] = [
+                (rhs[i][0] - hs[i + 1] * sol[i + 1][0]) / diag[i],
+                (rhs[i][1] - hs[i + 1] * sol[i + 1][1]) / diag[i],
+            ]
+        m[1:-1] = sol
     return Spline(u=u, points=pts, m=m)
 
 

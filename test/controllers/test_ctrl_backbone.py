@@ -197,3 +197,18 @@ def test_replace_along_walks_the_curve_as_the_array_reference(theta: list[float]
     spline = backbone.fit_spline(backbone.initial_scps(np.asarray(theta), L))
     got = backbone.replace_along(spline, L, advance)
     np.testing.assert_allclose(got, _replace_along_on_arrays(spline, L, advance), rtol=0, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(theta=chains, noise=st.floats(0.0, 0.01))
+def test_fit_spline_is_scipys_natural_cubic_spline(theta: list[float], noise: float) -> None:
+    from scipy.interpolate import CubicSpline
+
+    scps = backbone.initial_scps(np.asarray(theta), L)
+    scps[1:-1] += noise * np.sin(np.arange(9 * 2)).reshape(9, 2)  # knots off the links' ends, too
+    spline = backbone.fit_spline(scps)
+    ref = CubicSpline(spline.u, scps, bc_type="natural")
+    np.testing.assert_allclose(spline.m, ref(spline.u, 2), rtol=0, atol=1e-9)
+    per = 24
+    tau = np.concatenate([spline.u[i] + np.arange(per) / per * (spline.u[i + 1] - spline.u[i]) for i in range(10)])
+    np.testing.assert_allclose(spline.sample(per), np.vstack([ref(tau), scps[-1:]]), rtol=0, atol=1e-12)

@@ -9,6 +9,7 @@ of the controller's own; the world "down" is passed in expressed in that frame.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -28,6 +29,9 @@ RULE_B = 2  # suspended section with one contacting end: normal to the chord to 
 RULE_C = 3  # otherwise: straight down (gravity)
 
 _SAMPLES_PER_SPAN = 24
+# m: what a placed point may sit off the path by rounding, far above it (1e-16 m) and far below a
+# sample step (about 4 mm): points skipped by arc length are then surely within a link's chord
+ARC_MARGIN = 1e-9
 
 
 class BackboneError(Exception):
@@ -237,15 +241,21 @@ def replace_along(spline: Spline, lengths: FloatArray, advance: float) -> FloatA
     # The walk runs on floats: eleven chords over a few hundred path points, where numpy's per-call cost
     # on the short remainders was most of a P+BC tick.
     px, pz = path[:, 0].tolist(), path[:, 1].tolist()
-    hypot, sqrt = math.hypot, math.sqrt
+    # arc length along the path: a chord is never longer than the arc it spans, so the points closer
+    # along the path than a link's length (less a margin for rounding) are skipped without a test
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1])))]).tolist()
+    hypot, sqrt, n = math.hypot, math.sqrt, len(px)
     cx, cz = float(head[0]), float(head[1])
     out = [(cx, cz)]
     start = 0
     for length in np.asarray(lengths, dtype=float).tolist():
-        j = start + 1  # the first path point at or beyond a chord of ``length`` from the last point placed
-        while j < len(px) and hypot(px[j] - cx, pz[j] - cz) < length:
+        # the last point placed lies on segment start..start+1; the first path point at or beyond a
+        # chord of ``length`` from it is the one wanted
+        reach = arc[start + 1] - hypot(px[start + 1] - cx, pz[start + 1] - cz) + length - ARC_MARGIN
+        j = max(bisect.bisect_left(arc, reach, start + 1), start + 1)
+        while j < n and hypot(px[j] - cx, pz[j] - cz) < length:
             j += 1
-        if j == len(px):
+        if j == n:
             raise BackboneError("the backbone curve is too short to carry the links")
         ax, az = px[j - 1], pz[j - 1]
         abx, abz = px[j] - ax, pz[j] - az

@@ -7,6 +7,7 @@ anterior end of link k-1, the tail pair at joint 10). ``snake_bringup.rules`` ca
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -92,6 +93,15 @@ def _separated_pairs(p: FloatArray, q: FloatArray) -> NDArray[np.bool_]:
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _pairs(n: int, apart: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index pairs (i, j) of n items with j - i >= apart (np.triu_indices, kept: the rules ask 10 times a second)."""
+    i, j = np.triu_indices(n, k=apart)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
+
+
 def self_collisions(points: FloatArray, height: float, wheel_radius: float) -> list[tuple[str, str]]:
     """Pairs of body parts that intersect: link rectangles two or more links apart, and wheel discs.
 
@@ -101,15 +111,25 @@ def self_collisions(points: FloatArray, height: float, wheel_radius: float) -> l
     at once (the rules run this at the status rate).
     """
     n_links = points.shape[0] - 1
-    rects = _rectangles(np.asarray(points[: n_links + 1], dtype=float), height / 2.0)
-    i, j = np.triu_indices(n_links, k=2)
+    ends = np.asarray(points[: n_links + 1], dtype=float)
+    i, j = _pairs(n_links, 2)
     hits: list[tuple[str, str]] = []
     if i.size:
+        # only rectangles whose circumscribed circles overlap can meet: most pairs are far apart, and the
+        # separating-axis test runs on the others (a conservative cut: the same pairs are found)
+        centre = (ends[:-1] + ends[1:]) / 2.0
+        seg = ends[1:] - ends[:-1]
+        radius = np.hypot(np.hypot(seg[:, 0], seg[:, 1]) / 2.0, height / 2.0)
+        gap = centre[i] - centre[j]
+        near = np.hypot(gap[:, 0], gap[:, 1]) <= radius[i] + radius[j] + 1e-9
+        i, j = i[near], j[near]
+    if i.size:
+        rects = _rectangles(ends, height / 2.0)
         touching = ~_separated_pairs(rects[i], rects[j])
         hits += [(f"link_{a}", f"link_{b}") for a, b in zip(i[touching], j[touching], strict=True)]
     wheels = np.asarray(points[:n_links], dtype=float)  # wheels 1..10 at P_0..P_9 and the tail pair at P_10
     names = [f"wheel_{k + 1}" for k in range(n_links - 1)] + ["tail_wheel"]
-    wi, wj = np.triu_indices(len(wheels), k=1)
+    wi, wj = _pairs(len(wheels), 1)
     gap = wheels[wi] - wheels[wj]
     close = np.hypot(gap[:, 0], gap[:, 1]) < 2.0 * wheel_radius
     hits += [(names[a], names[b]) for a, b in zip(wi[close], wj[close], strict=True)]

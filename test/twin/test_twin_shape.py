@@ -56,6 +56,24 @@ def test_fold_onto_itself_collides_and_a_bend_does_not(config: SnakeConfig) -> N
     assert not shape.self_collisions(chain_points((0.0, 0.2), phi, lengths), h, r)
 
 
+def test_the_circle_cut_finds_the_pairs_every_separating_axis_test_finds(config: SnakeConfig) -> None:
+    h, r = config.robot.links.height, config.robot.wheels.radius
+    lengths = config.robot.links.length
+    rng = np.random.default_rng(4)
+    found = 0
+    for _ in range(300):
+        phi = np.concatenate([[0.0], -np.cumsum(rng.uniform(-2.2, 2.2, 10))])
+        points = chain_points((0.0, 0.3), phi, lengths)
+        rects = shape._rectangles(points, h / 2.0)
+        i, j = np.triu_indices(len(lengths), k=2)
+        touching = ~shape._separated_pairs(rects[i], rects[j])
+        every = {(f"link_{a}", f"link_{b}") for a, b in zip(i[touching], j[touching], strict=True)}
+        links = {hit for hit in shape.self_collisions(points, h, r) if hit[0].startswith("link_")}
+        assert links == every
+        found += bool(every)
+    assert found > 30  # the random folds do collide, often
+
+
 def test_wheels_two_joints_apart_meet_when_the_joint_between_closes(config: SnakeConfig) -> None:
     r = config.robot.wheels.radius
     length = config.robot.links.length[0]

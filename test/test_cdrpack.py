@@ -204,3 +204,16 @@ def test_force_markers_pack_like_rclpy(readings: dict[str, list[Any]]) -> None:
 
 
 MARKERS = "visualization_msgs/msg/MarkerArray"
+
+
+def test_phase_markers_pack_like_rclpy() -> None:
+    from visualization_msgs.msg import MarkerArray
+
+    texts = ["", "P case i: running 3.2 s", "P+BC(A) case iv: ended 61.0 s — FAILURE (stuck: no progress)", "é" * 7]
+    for k, text in enumerate(texts):
+        for frame in ("base_link", "b", ""):
+            t = 12.3456789 * k
+            ours = cdrpack.phase_marker(t, frame, text)
+            _same(ours, MarkerArray(markers=[msgconv.phase_marker(t, frame, text)]), MARKERS)
+    status = msgconv.phase_text("P+HC", "ii", 3, 12.34, "SUCCESS", "")
+    assert status.startswith("P+HC case ii: ") and status.endswith(" 12.3 s — SUCCESS")

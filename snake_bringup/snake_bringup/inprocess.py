@@ -407,8 +407,11 @@ class InProcessTrial:
         data = cdrpack.trial_status(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
         self.rec.pack(topics.TRIAL_STATUS, bytes, data, t)
         if self.robot_state is not None:
-            msg = msgconv.trial_status_to_msg(t, self.spec.trial_id, self.spec.controller, self.spec.case, status)
-            self._write_all(self.robot_state.status(msg), t)
+            spec = self.spec
+            text = msgconv.phase_text(
+                spec.controller, spec.case, int(status.phase), status.elapsed, status.outcome, status.reason
+            )
+            self._write_all(self.robot_state.phase(t, text), t)
 
     def _abort(self, reason: str) -> None:
         """End now, however far the trial got: the end sequence runs to its result."""

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from snake_core.signals import ContactReadings, ImuReading, JointCommand, LinkPitchEstimate, MotorReadings, WheelTrack
-from snake_ros.msgconv import FORCE_SCALE, MARKER_NS_FORCE
+from snake_ros.msgconv import FORCE_SCALE, MARKER_NS_FORCE, MARKER_NS_PHASE, PHASE_HEIGHT, PHASE_TEXT_SIZE
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little-endian, no options
 _U32 = struct.Struct("<I")
@@ -426,6 +426,43 @@ def force_markers(c: ContactReadings, wheel_frames: Sequence[str], radius: float
         out += mesh
         pos += len(mesh)
     return bytes(out)
+
+
+_TEXT_VIEW_FACING = 9  # Marker.TEXT_VIEW_FACING
+# pose (0, 0, PHASE_HEIGHT) unrotated, scale (0, 0, PHASE_TEXT_SIZE), white, as msgconv.phase_marker
+_PHASE_POSE = struct.pack("<10d4f", 0.0, 0.0, PHASE_HEIGHT, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, PHASE_TEXT_SIZE, 1, 1, 1, 1)
+
+
+def phase_marker(t: float, frame: str, text: str) -> bytes:
+    """visualization_msgs/msg/MarkerArray of [msgconv.phase_marker(t, frame, text)] (the status rate: no caching)."""
+    w = Writer()
+    w.u32(1)
+    w.stamp(t)
+    w.string(frame)
+    w.string(MARKER_NS_PHASE)
+    w.i32(0)  # id
+    w.i32(_TEXT_VIEW_FACING)
+    w.i32(_ADD)
+    w.align(8)
+    w.raw(_PHASE_POSE)
+    w.i32(0)
+    w.u32(0)  # lifetime
+    w.u8(0)  # frame_locked
+    w.u32(0)  # points
+    w.u32(0)  # colors
+    w.string("")  # texture_resource
+    w.i32(0)
+    w.u32(0)
+    w.string("")  # texture: header
+    w.string("")  # format
+    w.u32(0)  # data
+    w.u32(0)  # uv_coordinates
+    w.string(text)
+    w.string("")  # mesh_resource
+    w.string("")  # mesh_file.filename
+    w.u32(0)  # mesh_file.data
+    w.u8(0)  # mesh_use_embedded_materials
+    return w.getvalue()
 
 
 _F64X6 = struct.Struct("<6d")

@@ -303,16 +303,24 @@ def force_markers(c: ContactReadings, wheel_frames: tuple[str, ...], radius: flo
     return MarkerArray(markers=markers)
 
 
-def phase_marker(s: TrialStatus, frame: str) -> Marker:
-    """The trial's phase (and outcome once ended) as text above the robot's head."""
-    m = Marker(header=s.header, ns=MARKER_NS_PHASE, id=0, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
-    m.header.frame_id = frame
-    m.pose.position.z = 0.25
+PHASE_HEIGHT, PHASE_TEXT_SIZE = 0.25, 0.04  # m: the phase text above the head, and its height
+
+
+def phase_text(controller: str, case: str, phase: int, elapsed: float, outcome: str, reason: str) -> str:
+    """The trial's phase (and outcome once ended), as the phase marker shows it."""
+    text = f"{controller} case {case}: {PHASES.get(phase, str(phase))} {elapsed:.1f} s"
+    if outcome:
+        text += f" — {outcome}" + (f" ({reason})" if reason else "")
+    return text
+
+
+def phase_marker(seconds: float, frame: str, text: str) -> Marker:
+    """The trial's phase ``text`` (phase_text) above the robot's head."""
+    m = Marker(header=header(seconds, frame), ns=MARKER_NS_PHASE, id=0, type=Marker.TEXT_VIEW_FACING)
+    m.action = Marker.ADD
+    m.pose.position.z = PHASE_HEIGHT
     m.pose.orientation.w = 1.0
-    m.scale.z = 0.04
+    m.scale.z = PHASE_TEXT_SIZE
     m.color = _rgba(1.0, 1.0, 1.0)
-    text = f"{s.controller} case {s.case_name}: {PHASES.get(s.phase, str(s.phase))} {s.elapsed:.1f} s"
-    if s.outcome:
-        text += f" — {s.outcome}" + (f" ({s.reason})" if s.reason else "")
     m.text = text
     return m

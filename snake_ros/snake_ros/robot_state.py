@@ -35,6 +35,15 @@ class Tf:
 
 
 @dataclass(frozen=True)
+class PhaseMarker:
+    """One visualization_msgs/MarkerArray with the trial's phase text (msgconv.phase_marker or cdrpack.phase_marker)."""
+
+    stamp: float
+    frame: str
+    text: str
+
+
+@dataclass(frozen=True)
 class ForceMarkers:
     """One visualization_msgs/MarkerArray of wheel forces (msgconv.force_markers or cdrpack.force_markers)."""
 
@@ -55,6 +64,8 @@ def to_msg(payload: Any) -> Any:
         return msgconv.tf_to_msg(payload.stamp, payload.transforms)
     if isinstance(payload, ForceMarkers):
         return msgconv.force_markers(payload.readings, payload.frames, payload.radius)
+    if isinstance(payload, PhaseMarker):
+        return MarkerArray(markers=[msgconv.phase_marker(payload.stamp, payload.frame, payload.text)])
     return payload
 
 
@@ -64,6 +75,8 @@ def to_cdr(payload: Any) -> bytes | None:
         return cdrpack.tf_message(payload.stamp, payload.transforms)
     if isinstance(payload, ForceMarkers):
         return cdrpack.force_markers(payload.readings, payload.frames, payload.radius)
+    if isinstance(payload, PhaseMarker):
+        return cdrpack.phase_marker(payload.stamp, payload.frame, payload.text)
     return None
 
 
@@ -134,7 +147,12 @@ class RobotStateStream:
 
     def status(self, msg: Any) -> Out:
         """A /trial_status message as the phase text above the robot."""
-        return [(topics.MARKERS, MarkerArray(markers=[msgconv.phase_marker(msg, BASE_LINK)]))]
+        text = msgconv.phase_text(msg.controller, msg.case_name, msg.phase, msg.elapsed, msg.outcome, msg.reason)
+        return self.phase(msgconv.from_time(msg.header.stamp), text)
+
+    def phase(self, stamp: float, text: str) -> Out:
+        """The phase text (msgconv.phase_text) above the robot, as a record (the in-process runner's path)."""
+        return [(topics.MARKERS, PhaseMarker(stamp, BASE_LINK, text))]
 
     def terrain(self, stamp: float, x: Sequence[float], z: Sequence[float]) -> Out:
         """The terrain profile as a line strip in the trackway frame (latched)."""

@@ -102,7 +102,8 @@ def bench_lockstep(duration: float) -> tuple[float, int]:
         hw = MockHardware(mock, config, twin, lockstep=True, rtf=1.0)
         mock_exec = SingleThreadedExecutor(context=context)
         mock_exec.add_node(mock)
-        ctrl = Node("bench_controller", context=context)
+        # named as the stack's controller: the mock takes motor commands from /controller and the supervisor only
+        ctrl = Node("controller", context=context)
         cmd_pub = ctrl.create_publisher(MotorCommand, topics.MOTOR_COMMANDS, topics.DATA_QOS)
         status_pub = ctrl.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, topics.DATA_QOS)
         names = list(config.robot.pitch_names[:9])

@@ -368,6 +368,12 @@ def _marker_head(start: int, frame: str, k: int, red: bool) -> tuple[bytes, int,
     w.align(8)
     points_at = w.pos
     w.raw(bytes(48))
+    _empty_texture(w)
+    return b"".join(w.parts), stamp_at - start, points_at - start
+
+
+def _empty_texture(w: Writer) -> None:
+    """A marker's empty fields between its points and its text: colors, texture_resource, texture, uv_coordinates."""
     w.u32(0)  # colors
     w.string("")  # texture_resource
     w.i32(0)
@@ -376,7 +382,6 @@ def _marker_head(start: int, frame: str, k: int, red: bool) -> tuple[bytes, int,
     w.string("")  # format
     w.u32(0)  # data
     w.u32(0)  # uv_coordinates
-    return b"".join(w.parts), stamp_at - start, points_at - start
 
 
 def _mesh_fields(start: int) -> bytes:
@@ -449,19 +454,9 @@ def phase_marker(t: float, frame: str, text: str) -> bytes:
     w.u32(0)  # lifetime
     w.u8(0)  # frame_locked
     w.u32(0)  # points
-    w.u32(0)  # colors
-    w.string("")  # texture_resource
-    w.i32(0)
-    w.u32(0)
-    w.string("")  # texture: header
-    w.string("")  # format
-    w.u32(0)  # data
-    w.u32(0)  # uv_coordinates
+    _empty_texture(w)
     w.string(text)
-    w.string("")  # mesh_resource
-    w.string("")  # mesh_file.filename
-    w.u32(0)  # mesh_file.data
-    w.u8(0)  # mesh_use_embedded_materials
+    w.raw(_MESH_FIELDS[w.pos % 4])
     return w.getvalue()
 
 

@@ -1,7 +1,7 @@
 # The MuJoCo physics twin (snake_hw.twin). Every number cites its source or says "chosen"; the table in
 # docs/twin.md gives each one's value, unit, source and the test that checks it. Plain numbers are SI.
 sim:
-  timestep: 5 ms                # physics step: 2 per 10 ms control period (in-process bench goal >= 100x)
+  timestep: 2 ms                # physics step, 5 per 10 ms control period: the S2.2 climb converges at 2 ms and below (docs/twin.md, "Step")
   solver_iterations: 30
   seed: 0
   tracking_rate: 60 Hz          # ArUco cameras (S2.4)

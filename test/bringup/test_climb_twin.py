@@ -111,3 +111,64 @@ def test_a_trial_that_starts_by_climbing(config: SnakeConfig, tmp_path: Path) ->
     assert max(abs(v) for v in result.initial_shape[:9]) > math.radians(10.0)
     with pytest.raises(InProcessError, match="start"):
         run_trial(TrialSpec("P", "i", 4, tmp_path / "x", max_duration=1.0, start="jump"), config)
+
+
+def kinetic_energy(twin: Twin) -> float:
+    """½ q̇ᵀ M q̇ of the whole model (bodies and rotor armatures), J."""
+    mv = np.zeros(twin.model.nv)
+    mujoco.mj_mulM(twin.model, twin.data, mv, twin.data.qvel)
+    return 0.5 * float(twin.data.qvel @ mv)
+
+
+def climb_timeline(config: SnakeConfig, tmp_path: Path, seed: int) -> list[float]:
+    """When each propagation (and the lift) of an in-process climb of case i came, twin time."""
+    trial = InProcessTrial(TrialSpec("P", "i", seed, tmp_path, record=False, start="climb"), config)
+    seq = trial.engine.climb
+    assert seq is not None
+    times: list[float] = []
+    trial.begin()
+    while trial.engine.stage in (Stage.WAITING, Stage.SETUP) and not trial.engine.ended:
+        trial.step()
+        if seq.propagations > len(times):
+            times.append(trial.twin.time)
+    assert trial.engine.ending is None, trial.engine.ending
+    return times
+
+
+def test_the_physics_step_is_fine_enough_for_the_climb(config: SnakeConfig, tmp_path: Path) -> None:
+    # The step is a numerical choice, so it is judged by convergence: the climb at the configured step
+    # follows the same climb at a quarter of 2 ms. Within half a second of it at every propagation, an
+    # eighth of the ~4.2 s between them. At 5 ms the second propagation came 2.9 s early; at 2.5 ms the
+    # third came 0.8 s early (wheel 4 knocked onto the flat by the tyre's impacts) and the rest up to
+    # 1.5 s late (docs/twin.md, "Step").
+    fine = load_config(overrides={"sim.timestep": "0.5 ms"})
+    reference = climb_timeline(fine, tmp_path / "fine", 0)
+    timeline = climb_timeline(config, tmp_path / "configured", 0)
+    assert len(reference) == len(timeline) == config.trial.climb_last_wheel - 1
+    late = np.abs(np.array(timeline) - np.array(reference))
+    assert late.max() < 0.5, (config.sim.timestep, timeline, reference)
+
+
+@pytest.mark.parametrize("seed", [9, 16])
+def test_the_climb_never_throws_the_robot(config: SnakeConfig, tmp_path: Path, seed: int) -> None:
+    # At a 5 ms step these two climbs of case i were thrown by their own impacts (docs/twin.md, "Step"):
+    # seed 16 leapt 13 cm clear of the ground at the first propagation (4.2 J), seed 9 slid 15 cm back
+    # down the bump and folded (3.2 J), and each climb then stalled. The servos cannot supply that: all
+    # ten rotors at the no-load speed and the whole robot moving as fast as one joint swings a link's tip
+    # is the bound. The climbs that went well peaked at 0.2-0.75 J.
+    servo = config.sim.servo
+    omega = servo.no_load_speed
+    mass = sum(config.robot.links.mass)
+    tip = omega * max(config.robot.links.length)
+    bound = config.robot.n_pitch * 0.5 * servo.armature * omega**2 + 0.5 * mass * tip**2
+    trial = InProcessTrial(TrialSpec("P", "i", seed, tmp_path, record=False, start="climb"), config)
+    twin, seq = trial.twin, trial.engine.climb
+    assert seq is not None
+    trial.begin()
+    peak = (0.0, 0.0)
+    while trial.engine.stage in (Stage.WAITING, Stage.SETUP) and not trial.engine.ended:
+        trial.step()
+        peak = max(peak, (kinetic_energy(twin), twin.time))
+    assert peak[0] < bound, f"{peak[0]:.2f} J at {peak[1]:.2f} s (bound {bound:.2f} J); {trial.engine.ending}"
+    assert trial.engine.ending is None, trial.engine.ending
+    assert seq.phase is Phase.DONE and seq.propagations == config.trial.climb_last_wheel - 1

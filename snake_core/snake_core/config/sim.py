@@ -123,7 +123,9 @@ class NoiseModel:
 class SimConfig:
     """MuJoCo model and servo-emulation settings of the mock hardware."""
 
-    timestep: float = spec(0.005, unit="s", gt=0.0, le=0.01, doc="physics step; the control period is a multiple")
+    timestep: float = spec(
+        0.002, unit="s", gt=0.0, le=0.01, doc='physics step (docs/twin.md, "Step"); divides the control period'
+    )
     solver_iterations: int = spec(30, ge=1, le=1000)
     seed: int = spec(0, ge=0)
     tracking_rate: float = spec(60.0, unit="Hz", gt=0.0, doc="ground-truth wheel tracking rate (S2.4 cameras)")

@@ -16,39 +16,23 @@ import tempfile
 import time
 from pathlib import Path
 
-import mujoco
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import Figures, figure, main
 
-from snake_bringup.engine import Stage
 from snake_bringup.inprocess import InProcessTrial, TrialSpec
 from snake_core.config import SnakeConfig, load_config
 
 
-def servo_bound(config: SnakeConfig) -> float:
-    """Every pitch rotor at the no-load speed and the whole robot as fast as one joint swings a link's tip, J."""
-    servo = config.sim.servo
-    tip = servo.no_load_speed * max(config.robot.links.length)
-    rotors = config.robot.n_pitch * 0.5 * servo.armature * servo.no_load_speed**2
-    return rotors + 0.5 * sum(config.robot.links.mass) * tip**2
-
-
-def climb(config: SnakeConfig, case: str, seed: int, out: Path) -> tuple[str, float]:
-    """One climb to the start pose: '' or the abort reason, and the peak kinetic energy (J, per 10 ms)."""
+def climb(config: SnakeConfig, case: str, seed: int, out: Path) -> tuple[str, float, float]:
+    """One climb to the start pose: '' or the abort reason, the peak kinetic energy (J, per 10 ms), and
+    what the servos can give (Twin.energy_bound)."""
     trial = InProcessTrial(TrialSpec("P", case, seed, out, record=False, start="climb"), config)
-    model, data = trial.twin.model, trial.twin.data
-    mv = np.zeros(model.nv)
-    peak = 0.0
-    trial.begin()
-    while trial.engine.stage in (Stage.WAITING, Stage.SETUP) and not trial.engine.ended:
-        trial.step()
-        mujoco.mj_mulM(model, data, mv, data.qvel)
-        peak = max(peak, 0.5 * float(data.qvel @ mv))
+    twin = trial.twin
+    energies: list[float] = []
+    trial.run_setup(lambda: energies.append(twin.kinetic_energy()))
     ending = trial.engine.ending
-    return ("" if ending is None else ending.reason), peak
+    return ("" if ending is None else ending.reason), max(energies), twin.energy_bound()
 
 
 def run(args: argparse.Namespace) -> Figures:
@@ -56,7 +40,7 @@ def run(args: argparse.Namespace) -> Figures:
     config = load_config(overrides=overrides)
     seeds = range(6 if args.quick else args.seeds)
     figures: Figures = {}
-    bound = servo_bound(config)
+    bound = 0.0
     step = f"{config.sim.timestep * 1000:g} ms"
     for case in ("i", "iv"):
         start = time.monotonic()
@@ -64,7 +48,7 @@ def run(args: argparse.Namespace) -> Figures:
         peaks: list[float] = []
         with tempfile.TemporaryDirectory() as tmp:
             for seed in seeds:
-                reason, peak = climb(config, case, seed, Path(tmp))
+                reason, peak, bound = climb(config, case, seed, Path(tmp))
                 peaks.append(peak)
                 if reason:
                     failed.append(f"seed {seed}: {reason}")

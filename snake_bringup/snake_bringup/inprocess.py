@@ -36,6 +36,7 @@ from snake_bringup.engine import (
     Settle,
     Settled,
     SetTorque,
+    Stage,
     StartController,
     StopController,
     TrialEngine,
@@ -229,6 +230,15 @@ class InProcessTrial:
             self._abort("in-process runner stopped early")
         assert self.result is not None
         return self.result
+
+    def run_setup(self, each: Callable[[], None] | None = None) -> None:
+        """Begin, then step through the engine's set-up (the S2.2 climb, the settle) until the trial runs
+        or has ended; ``each`` is called after every control period of it."""
+        self.begin()
+        while self.engine.stage in (Stage.WAITING, Stage.SETUP) and not self.engine.ended:
+            self.step()
+            if each is not None:
+                each()
 
     def begin(self) -> None:
         twin = self.twin

@@ -67,9 +67,7 @@ def test_climb_propagates_the_pattern_and_ends_in_the_start_pose(config: SnakeCo
         last[:] = [seq.bump_joint, seq.phase]
 
     trial.on_action = on_action
-    trial.begin()
-    while trial.engine.stage in (Stage.WAITING, Stage.SETUP):
-        trial.step()
+    trial.run_setup()
     assert trial.engine.initial_shape is not None
     initial_shape = np.array(trial.engine.initial_shape)
 
@@ -113,24 +111,18 @@ def test_a_trial_that_starts_by_climbing(config: SnakeConfig, tmp_path: Path) ->
         run_trial(TrialSpec("P", "i", 4, tmp_path / "x", max_duration=1.0, start="jump"), config)
 
 
-def kinetic_energy(twin: Twin) -> float:
-    """½ q̇ᵀ M q̇ of the whole model (bodies and rotor armatures), J."""
-    mv = np.zeros(twin.model.nv)
-    mujoco.mj_mulM(twin.model, twin.data, mv, twin.data.qvel)
-    return 0.5 * float(twin.data.qvel @ mv)
-
-
 def climb_timeline(config: SnakeConfig, tmp_path: Path, seed: int) -> list[float]:
     """When each propagation (and the lift) of an in-process climb of case i came, twin time."""
     trial = InProcessTrial(TrialSpec("P", "i", seed, tmp_path, record=False, start="climb"), config)
     seq = trial.engine.climb
     assert seq is not None
     times: list[float] = []
-    trial.begin()
-    while trial.engine.stage in (Stage.WAITING, Stage.SETUP) and not trial.engine.ended:
-        trial.step()
+
+    def each() -> None:
         if seq.propagations > len(times):
             times.append(trial.twin.time)
+
+    trial.run_setup(each)
     assert trial.engine.ending is None, trial.engine.ending
     return times
 
@@ -153,22 +145,14 @@ def test_the_physics_step_is_fine_enough_for_the_climb(config: SnakeConfig, tmp_
 def test_the_climb_never_throws_the_robot(config: SnakeConfig, tmp_path: Path, seed: int) -> None:
     # At a 5 ms step these two climbs of case i were thrown by their own impacts (docs/twin.md, "Step"):
     # seed 16 leapt 13 cm clear of the ground at the first propagation (4.2 J), seed 9 slid 15 cm back
-    # down the bump and folded (3.2 J), and each climb then stalled. The servos cannot supply that: all
-    # ten rotors at the no-load speed and the whole robot moving as fast as one joint swings a link's tip
-    # is the bound. The climbs that went well peaked at 0.2-0.75 J.
-    servo = config.sim.servo
-    omega = servo.no_load_speed
-    mass = sum(config.robot.links.mass)
-    tip = omega * max(config.robot.links.length)
-    bound = config.robot.n_pitch * 0.5 * servo.armature * omega**2 + 0.5 * mass * tip**2
+    # down the bump and folded (3.2 J), and each climb then stalled; the climbs that went well peaked at
+    # 0.2-0.75 J. Twin.energy_bound is what the servos can give at most.
     trial = InProcessTrial(TrialSpec("P", "i", seed, tmp_path, record=False, start="climb"), config)
     twin, seq = trial.twin, trial.engine.climb
     assert seq is not None
-    trial.begin()
-    peak = (0.0, 0.0)
-    while trial.engine.stage in (Stage.WAITING, Stage.SETUP) and not trial.engine.ended:
-        trial.step()
-        peak = max(peak, (kinetic_energy(twin), twin.time))
+    peaks: list[tuple[float, float]] = []
+    trial.run_setup(lambda: peaks.append((twin.kinetic_energy(), twin.time)))
+    peak, bound = max(peaks), twin.energy_bound()
     assert peak[0] < bound, f"{peak[0]:.2f} J at {peak[1]:.2f} s (bound {bound:.2f} J); {trial.engine.ending}"
     assert trial.engine.ending is None, trial.engine.ending
     assert seq.phase is Phase.DONE and seq.propagations == config.trial.climb_last_wheel - 1

@@ -22,17 +22,17 @@ from _common import Figures, figure, main
 
 from snake_bringup.inprocess import InProcessTrial, TrialSpec
 from snake_core.config import SnakeConfig, load_config
+from snake_hw.twin import energy_bound
 
 
-def climb(config: SnakeConfig, case: str, seed: int, out: Path) -> tuple[str, float, float]:
-    """One climb to the start pose: '' or the abort reason, the peak kinetic energy (J, per 10 ms), and
-    what the servos can give (Twin.energy_bound)."""
+def climb(config: SnakeConfig, case: str, seed: int, out: Path) -> tuple[str, float]:
+    """One climb to the start pose: '' or the abort reason, and the peak kinetic energy (J, per 10 ms)."""
     trial = InProcessTrial(TrialSpec("P", case, seed, out, record=False, start="climb"), config)
     twin = trial.twin
     energies: list[float] = []
     trial.run_setup(lambda: energies.append(twin.kinetic_energy()))
     ending = trial.engine.ending
-    return ("" if ending is None else ending.reason), max(energies), twin.energy_bound()
+    return ("" if ending is None else ending.reason), max(energies)
 
 
 def run(args: argparse.Namespace) -> Figures:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> Figures:
     config = load_config(overrides=overrides)
     seeds = range(6 if args.quick else args.seeds)
     figures: Figures = {}
-    bound = 0.0
+    bound = energy_bound(config)
     step = f"{config.sim.timestep * 1000:g} ms"
     for case in ("i", "iv"):
         start = time.monotonic()
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> Figures:
         peaks: list[float] = []
         with tempfile.TemporaryDirectory() as tmp:
             for seed in seeds:
-                reason, peak, bound = climb(config, case, seed, Path(tmp))
+                reason, peak = climb(config, case, seed, Path(tmp))
                 peaks.append(peak)
                 if reason:
                     failed.append(f"seed {seed}: {reason}")

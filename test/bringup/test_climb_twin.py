@@ -15,7 +15,7 @@ from snake_bringup.climb import Phase
 from snake_bringup.engine import Action, Command, Stage
 from snake_bringup.inprocess import InProcessError, InProcessTrial, TrialSpec, run_trial
 from snake_core.config import SnakeConfig, load_config
-from snake_hw.twin import Twin
+from snake_hw.twin import Twin, energy_bound
 
 
 @pytest.fixture(scope="module")
@@ -146,13 +146,13 @@ def test_the_climb_never_throws_the_robot(config: SnakeConfig, tmp_path: Path, s
     # At a 5 ms step these two climbs of case i were thrown by their own impacts (docs/twin.md, "Step"):
     # seed 16 leapt 13 cm clear of the ground at the first propagation (4.2 J), seed 9 slid 15 cm back
     # down the bump and folded (3.2 J), and each climb then stalled; the climbs that went well peaked at
-    # 0.2-0.75 J. Twin.energy_bound is what the servos can give at most.
+    # 0.2-0.75 J. energy_bound is what the servos can give at most.
     trial = InProcessTrial(TrialSpec("P", "i", seed, tmp_path, record=False, start="climb"), config)
     twin, seq = trial.twin, trial.engine.climb
     assert seq is not None
     peaks: list[tuple[float, float]] = []
     trial.run_setup(lambda: peaks.append((twin.kinetic_energy(), twin.time)))
-    peak, bound = max(peaks), twin.energy_bound()
+    peak, bound = max(peaks), energy_bound(config)
     assert peak[0] < bound, f"{peak[0]:.2f} J at {peak[1]:.2f} s (bound {bound:.2f} J); {trial.engine.ending}"
     assert trial.engine.ending is None, trial.engine.ending
     assert seq.phase is Phase.DONE and seq.propagations == config.trial.climb_last_wheel - 1

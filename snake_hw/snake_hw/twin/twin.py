@@ -686,17 +686,6 @@ class Twin:
         mujoco.mj_mulM(self.model, self.data, mv, self.data.qvel)
         return 0.5 * float(self.data.qvel @ mv)
 
-    def energy_bound(self) -> float:
-        """The most kinetic energy the pitch servos can give the robot, J (docs/twin.md, "Step").
-
-        Every rotor at the no-load speed, and the whole robot as fast as one joint at that speed swings
-        a link's tip: more than any real motion, so a twin above it has been thrown by its own numerics.
-        """
-        servo, robot = self.config.sim.servo, self.config.robot
-        tip = servo.no_load_speed * max(robot.links.length)
-        rotors = robot.n_pitch * 0.5 * servo.armature * servo.no_load_speed**2
-        return rotors + 0.5 * sum(robot.links.mass) * tip**2
-
     def wheel_contact_forces(self) -> FloatArray:
         """World (x, z) terrain reaction on each passive wheel 1..10, N (ground truth, S3.2).
 
@@ -793,3 +782,15 @@ class Twin:
         near = terrain.closest(tr.x[:-1], tr.z[:-1])
         out: FloatArray = near.distance - self.config.robot.wheels.radius
         return out
+
+
+def energy_bound(config: SnakeConfig) -> float:
+    """The most kinetic energy the pitch servos can give the robot, J (docs/twin.md, "Step").
+
+    Every rotor at the no-load speed, and the whole robot as fast as one joint at that speed swings a
+    link's tip: more than any real motion, so a twin above it has been thrown by its own numerics.
+    """
+    servo, robot = config.sim.servo, config.robot
+    tip = servo.no_load_speed * max(robot.links.length)
+    rotors = robot.n_pitch * 0.5 * servo.armature * servo.no_load_speed**2
+    return rotors + 0.5 * sum(robot.links.mass) * tip**2
